@@ -1,0 +1,134 @@
+"""`moo bench-expert`: simulator speed and scripted-expert success per skill x split.
+
+    moo bench-expert --episodes 100 --workers 2            # the README's table
+    moo bench-expert --episodes 5 --skills pick --json     # a quick look
+"""
+
+from __future__ import annotations
+
+import collections
+import multiprocessing as mp
+import os
+import time
+
+import numpy as np
+from tqdm import tqdm
+
+from openmoo.sim.skills import SKILLS
+
+BENCH_SEED = 1_000_000  # bench seeds are disjoint from collection seeds (which start at 0)
+_ENVS: dict = {}
+
+
+def _worker_init() -> None:
+    os.environ.setdefault("LP_NUM_THREADS", "1")  # llvmpipe: one render thread per worker
+
+
+def _episode(task: tuple[str, str, int]) -> dict:
+    from openmoo.sim.env import TabletopEnv
+    from openmoo.sim.expert import Expert, run_episode
+
+    skill, split, seed = task
+    key = (skill, split)
+    if key not in _ENVS:
+        _ENVS[key] = TabletopEnv(skill=skill, split=split, segmentation=False)
+    info = run_episode(_ENVS[key], Expert(), seed)
+    return {
+        "skill": skill,
+        "split": split,
+        "seed": seed,
+        "success": bool(info["success"]),
+        "reason": info.get("reason", ""),
+        "target": info["targets"][0],
+        "steps": info["steps"],
+        "failure": info["failure"],
+    }
+
+
+def step_speed(steps: int = 300, segmentation: bool = True, seed: int = 0) -> float:
+    """Env control steps per second (physics + rendering) on one process, expert time excluded."""
+    from openmoo.sim.env import TabletopEnv
+    from openmoo.sim.expert import Expert
+
+    env, expert = TabletopEnv(skill="pick", segmentation=segmentation), Expert()
+    env.reset(seed=seed)
+    spent, done, k = 0.0, 0, 0
+    while done < steps:
+        a = expert.act(env)
+        t = time.perf_counter()
+        _, _, term, trunc, _ = env.step({"action": a.executed, "terminate": int(a.terminate)})
+        spent += time.perf_counter() - t
+        done += 1
+        if term or trunc:
+            k += 1
+            env.reset(seed=seed + k)
+    env.close()
+    return steps / spent
+
+
+def bench_expert(episodes: int, workers: int, skills: list[str], splits: list[str], speed_steps: int = 300) -> dict:
+    speed = {
+        "steps_per_s_rgb_seg": step_speed(speed_steps, segmentation=True),
+        "steps_per_s_rgb": step_speed(speed_steps, segmentation=False),
+    }
+    tasks = [(sk, sp, BENCH_SEED + i) for sk in skills for sp in splits for i in range(episodes)]
+    results = []
+    t0 = time.perf_counter()
+    bar = tqdm(total=len(tasks), desc="expert episodes", unit="ep")
+    if workers > 1:
+        ctx = mp.get_context("spawn")
+        with ctx.Pool(workers, initializer=_worker_init) as pool:
+            for r in pool.imap_unordered(_episode, tasks, chunksize=4):
+                results.append(r)
+                bar.update()
+                bar.set_postfix(success=f"{np.mean([x['success'] for x in results]):.1%}")
+    else:
+        for t in tasks:
+            results.append(_episode(t))
+            bar.update()
+            bar.set_postfix(success=f"{np.mean([x['success'] for x in results]):.1%}")
+    bar.close()
+    wall = time.perf_counter() - t0
+    table = {}
+    failures = collections.defaultdict(list)
+    for sk in skills:
+        for sp in splits:
+            rs = [r for r in results if r["skill"] == sk and r["split"] == sp]
+            table[f"{sk}/{sp}"] = {"success": sum(r["success"] for r in rs), "episodes": len(rs),
+                                   "mean_steps": float(np.mean([r["steps"] for r in rs]))}
+            for r in rs:
+                if not r["success"]:
+                    failures[f"{sk}/{sp}"].append(f"seed {r['seed']} {r['target']}: {r['failure'] or r['reason']}")
+    return {
+        "speed": speed | {"episodes_per_hour": len(tasks) / wall * 3600, "workers": workers},
+        "success": table,
+        "failures": dict(failures),
+        "cpu_count": os.cpu_count(),
+    }
+
+
+def format_report(rep: dict, skills: list[str], splits: list[str]) -> str:
+    s = rep["speed"]
+    lines = [
+        f"control steps/s, one process, 128x128: RGB+segmentation {s['steps_per_s_rgb_seg']:.0f}, RGB only {s['steps_per_s_rgb']:.0f}",
+        f"expert episodes/hour with {s['workers']} worker(s): {s['episodes_per_hour']:.0f}",
+        "",
+        "| skill | " + " | ".join(splits) + " |",
+        "|---|" + "---|" * len(splits),
+    ]
+    for sk in skills:
+        cells = []
+        for sp in splits:
+            c = rep["success"][f"{sk}/{sp}"]
+            cells.append(f"{c['success']}/{c['episodes']} ({c['success'] / max(c['episodes'], 1):.0%})")
+        lines.append(f"| {sk} | " + " | ".join(cells) + " |")
+    if rep["failures"]:
+        lines.append("")
+        lines.append("failures:")
+        for k, v in rep["failures"].items():
+            for f in v:
+                lines.append(f"  {k}: {f}")
+    return "\n".join(lines)
+
+
+DEFAULT_SKILLS = list(SKILLS)

@@ -1,0 +1,379 @@
+"""The scripted expert ("teleoperator"): one oracle per skill, reading privileged state.
+
+Each oracle is a *stateless* function of what the camera and proprioception show (object poses,
+the hand pose, the jaw gap): no hidden phase counters and no hover-until-precise switches. Heights
+are smooth functions of the remaining error (the hand descends as it closes in), so a policy that
+imitates these labels sees one consistent action per picture. Where the expert must decide
+(close the jaw, release), the decision depends on visible geometry only, with a tolerance that
+grows as the jaw closes, so it does not chatter.
+
+    expert = Expert()
+    obs, info = env.reset(seed=0)
+    while True:
+        step = expert.act(env)                    # ExpertStep(action, terminate, executed)
+        obs, r, term, trunc, info = env.step({"action": step.executed, "terminate": step.terminate})
+        if term or trunc: break
+
+``step.action`` is the clean label; ``step.executed`` adds optional noise for recovery data, only
+while the hand is away from every object, so the expert still succeeds.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from openmoo.sim.env import ACTION_HIGH, ACTION_LOW, TabletopEnv
+from openmoo.sim.geometry import quat_to_rotvec, rotation_between, wrap_angle
+from openmoo.sim.layout import push_direction
+from openmoo.sim.scene import FINGER_OPEN
+from openmoo.sim.skills import LIFT_M, NEAR_M, Start, inside
+from openmoo.sim.world import ON_SIDE_COS, UPRIGHT_COS, ObjectState, World
+
+TIP_BELOW_TCP = 0.02  # fingertips are this far below the TCP
+PALM_ABOVE_TCP = 0.045  # palm underside above the TCP
+MIN_TCP_Z = TIP_BELOW_TCP + 0.003
+DESCENT_SLOPE = 3.0  # metres of height per metre of xy error while approaching
+
+
+@dataclass
+class Target:
+    """What an oracle wants: a TCP pose, the jaw, and whether the task is done."""
+
+    pos: np.ndarray
+    rot: np.ndarray  # 3x3 desired TCP orientation
+    grip: float  # 0 open, 1 closed
+    terminate: bool = False
+
+
+@dataclass
+class ExpertStep:
+    action: np.ndarray  # float32 (7,), the clean label
+    terminate: bool
+    executed: np.ndarray  # what to send to the env (label + optional noise)
+
+
+# ------------------------------------------------------------------------------------- helpers
+
+
+def rot_z(yaw: float) -> np.ndarray:
+    c, s = np.cos(yaw), np.sin(yaw)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def hand_yaw(w: World) -> float:
+    r = w.tcp_rot
+    return float(np.arctan2(r[1, 0], r[0, 0]))
+
+
+def hand_tilt(w: World) -> float:
+    """Angle between the fingers' direction and straight down."""
+    return float(np.arccos(np.clip(w.tcp_rot[2, 2], -1, 1)))
+
+
+def jaw_yaw(w: World, jaw_dir: np.ndarray | None) -> float:
+    """Yaw that closes the jaw along jaw_dir (symmetric under pi); keep the current yaw if None."""
+    cur = hand_yaw(w)
+    if jaw_dir is None:
+        return cur
+    want = float(np.arctan2(jaw_dir[1], jaw_dir[0]))
+    return cur + wrap_angle(want - cur, np.pi)
+
+
+def footprint(o: ObjectState) -> float:
+    c = o.corners()[:, :2] - o.pos[:2]
+    return float(np.linalg.norm(c, axis=1).max())
+
+
+def extent_along(o: ObjectState, u: np.ndarray) -> float:
+    """How far object o reaches from its origin in horizontal direction u (support of its box)."""
+    return float(((o.corners()[:, :2] - o.pos[:2]) @ u).max())
+
+
+def _footprint_disc(o: ObjectState) -> tuple[np.ndarray, float]:
+    c = o.corners()[:, :2]
+    centre = (c.min(axis=0) + c.max(axis=0)) / 2
+    return centre, float(np.linalg.norm(c - centre, axis=1).max())
+
+
+def free_spot_near(w: World, i: int, j: int) -> tuple[np.ndarray, np.ndarray]:
+    """Where to put object i next to object j: on the side facing i if that spot is free, else
+    the nearest free direction around j. Returns (xy, direction from j)."""
+    x, y = w.obj(i), w.obj(j)
+    pref = x.pos[:2] - y.pos[:2]
+    pref = pref / max(float(np.linalg.norm(pref)), 1e-6)
+    half = w.gripper_gap / 2 if w.is_grasped(i) else _footprint_disc(x)[1]
+    _, reach = _footprint_disc(x)
+    others = [_footprint_disc(w.obj(k)) for k in range(len(w.objects)) if k not in (i, j)]
+    for off in sorted(np.deg2rad(np.arange(-180, 180, 20)), key=abs):
+        c, s = np.cos(off), np.sin(off)
+        u = np.array([c * pref[0] - s * pref[1], s * pref[0] + c * pref[1]])
+        dest = y.pos[:2] + u * min(NEAR_M - 0.015, extent_along(y, u) + half + 0.02)
+        inside_table = abs(dest[0]) < 0.3 and -0.2 < dest[1] < 0.25
+        if inside_table and all(np.linalg.norm(dest - cen) > r + reach * 0.8 for cen, r in others):
+            return dest, u
+    return y.pos[:2] + pref * min(NEAR_M - 0.015, extent_along(y, pref) + half + 0.02), pref
+
+
+def clear_height(w: World, skip: tuple[int, ...]) -> float:
+    """Height of the tallest object not in ``skip``: what a carried thing must pass over."""
+    tops = [w.obj(i).top_z for i in range(len(w.objects)) if i not in skip]
+    return max(tops, default=0.0)
+
+
+def grasp_plan(w: World, i: int) -> tuple[np.ndarray, np.ndarray | None]:
+    """Where the TCP should be to grasp object i, and the horizontal direction to close along."""
+    o = w.obj(i)
+    sh = o.shape
+    p = o.to_world(sh.grasp_point)
+    jaw = None
+    if sh.grasp_axis is not None:
+        jaw = o.rot @ np.asarray(sh.grasp_axis)
+    elif o.up_cos < 0.7:  # a round object lying down: close across its axis
+        jaw = np.cross(o.up, [0.0, 0.0, 1.0])
+    if jaw is not None:
+        jaw = jaw.copy()
+        jaw[2] = 0
+        n = np.linalg.norm(jaw)
+        jaw = jaw / n if n > 0.3 else None
+    # Palm must stay above the top; fingertips above the table.
+    p[2] = max(p[2], o.top_z - PALM_ABOVE_TCP + 0.005, MIN_TCP_Z)
+    return p, jaw
+
+
+def approach(w: World, goal: np.ndarray, yaw: float, clear_z: float) -> tuple[np.ndarray, bool]:
+    """TCP target for moving onto ``goal`` from above, and whether the hand is there (close the jaw)."""
+    tcp = w.tcp_pos
+    xy_err = float(np.linalg.norm(goal[:2] - tcp[:2]))
+    yaw_err = abs(wrap_angle(yaw - hand_yaw(w), np.pi))
+    tilt = hand_tilt(w)
+    max_lift = max(clear_z + TIP_BELOW_TCP + 0.02 - goal[2], 0.06)
+    lift = min(max_lift, DESCENT_SLOPE * xy_err + 0.1 * yaw_err + 0.3 * tilt)
+    target = goal.copy()
+    target[2] = goal[2] + lift
+    below = max(0.0, target[2] - tcp[2])  # travel slowly while well below the safe height
+    s = float(np.clip(1 - below / 0.05, 0.1, 1.0))
+    target[:2] = tcp[:2] + s * (goal[:2] - tcp[:2])
+    closing = 1.0 - w.gripper_gap / (2 * FINGER_OPEN)
+    tol = 0.006 + 0.014 * closing
+    there = xy_err < tol and abs(tcp[2] - goal[2]) < tol + 0.004 and yaw_err < 0.15 and tilt < 0.15
+    there = there and w.gripper_gap > 0.004  # closed on nothing: open and try again
+    return target, there
+
+
+def go_grasp(w: World, i: int) -> Target:
+    goal, jaw = grasp_plan(w, i)
+    yaw = jaw_yaw(w, jaw)
+    target, there = approach(w, goal, yaw, clear_height(w, ()))
+    return Target(target, rot_z(yaw), 1.0 if there else 0.0)
+
+
+def retreat(w: World, i: int, grip: float, done_above: float = 0.04) -> Target:
+    """Lift straight up away from object i; terminate once clear of it."""
+    o = w.obj(i)
+    tcp = w.tcp_pos
+    target = tcp.copy()
+    target[2] = max(tcp[2], o.top_z + TIP_BELOW_TCP + done_above + 0.03)
+    done = tcp[2] - TIP_BELOW_TCP > o.top_z + done_above and not w.hand_touches(i)
+    return Target(target, w.tcp_rot, grip, terminate=done)
+
+
+def carry(w: World, i: int, dest_xy: np.ndarray, bottom_z: float, yaw: float, skip: tuple[int, ...]) -> tuple[Target, float]:
+    """Carry held object i so its bottom ends at (dest_xy, bottom_z), passing over other objects.
+    Returns the target and the remaining xy error of the object."""
+    o = w.obj(i)
+    tcp = w.tcp_pos
+    xy_err = float(np.linalg.norm(dest_xy - o.pos[:2]))
+    yaw_err = abs(wrap_angle(yaw - hand_yaw(w), np.pi))
+    max_lift = max(clear_height(w, skip) + 0.03 - bottom_z, 0.05)
+    want_bottom = bottom_z + min(max_lift, DESCENT_SLOPE * xy_err + 0.1 * yaw_err)
+    target = tcp.copy()
+    target[2] = tcp[2] + (want_bottom - o.bottom_z)
+    below = max(0.0, want_bottom - o.bottom_z)
+    s = float(np.clip(1 - below / 0.05, 0.1, 1.0))
+    target[:2] = tcp[:2] + s * (dest_xy - o.pos[:2])
+    return Target(target, rot_z(yaw), 1.0), xy_err
+
+
+# ------------------------------------------------------------------------------------- oracles
+
+
+def pick_oracle(w: World, s: Start) -> Target:
+    if w.is_grasped(0):
+        o = w.obj(0)
+        tcp = w.tcp_pos
+        target = tcp.copy()
+        target[2] = tcp[2] + (s.positions[0][2] + LIFT_M + 0.05 - o.pos[2])
+        done = o.pos[2] - s.positions[0][2] >= LIFT_M + 0.015
+        return Target(target, rot_z(hand_yaw(w)), 1.0, terminate=done)
+    return go_grasp(w, 0)
+
+
+def move_near_oracle(w: World, s: Start) -> Target:
+    x, y = w.obj(0), w.obj(1)
+    d = float(np.linalg.norm(x.pos[:2] - y.pos[:2]))
+    placed = d <= NEAR_M - 0.02 and x.bottom_z < 0.02 and np.linalg.norm(x.pos[:2] - s.positions[0][:2]) > 0.06
+    if w.is_grasped(0):
+        dest, u = free_spot_near(w, 0, 1)
+        yaw = jaw_yaw(w, np.array([u[0], u[1], 0.0]))  # narrow side of the object towards Y
+        t, xy_err = carry(w, 0, dest, 0.006, yaw, skip=(0,))
+        there = xy_err < 0.015 or (d <= NEAR_M - 0.015 and "other" in w.contacts(0))
+        if there and (x.bottom_z < 0.014 or "table" in w.contacts(0)):
+            t.grip = 0.0
+        return t
+    if placed:
+        return retreat(w, 0, 0.0)
+    return go_grasp(w, 0)
+
+
+def place_into_oracle(w: World, s: Start) -> Target:
+    x, c = w.obj(0), w.obj(1)
+    cont = c.shape.container
+    rim = float(c.to_world([0, 0, cont.rim])[2])
+    in_now, _ = inside(w, 0, 1)
+    if w.is_grasped(0):
+        dest = c.to_world([0, 0, 0])[:2]
+        t, xy_err = carry(w, 0, dest, rim + 0.012, hand_yaw(w), skip=(0,))
+        if xy_err < 0.02 and x.bottom_z < rim + 0.03:
+            t.grip = 0.0
+        return t
+    if in_now:
+        return retreat(w, 0, 0.0, done_above=max(0.04, rim - w.obj(0).top_z + 0.03))
+    return go_grasp(w, 0)
+
+
+def knock_over_oracle(w: World, s: Start) -> Target:
+    o = w.obj(0)
+    tcp = w.tcp_pos
+    if o.up_cos <= ON_SIDE_COS - 0.05:
+        return retreat(w, 0, 1.0)
+    d = push_direction(o.pos[:2])
+    fp = footprint(o)
+    h = float(np.clip(o.top_z - 0.03, MIN_TCP_Z + 0.01, None))
+    rel = tcp[:2] - o.pos[:2]
+    along, lateral = float(rel @ d), float(rel[0] * d[1] - rel[1] * d[0])
+    in_lane = abs(lateral) < 0.02 and abs(tcp[2] - h) < 0.02 and along > -(fp + 0.06)
+    if in_lane:  # push through the object's upper part, straight along d
+        ahead = min(along + 0.025, fp + 0.08)
+        goal = np.array([*(o.pos[:2] + d * ahead), h])
+        return Target(goal, rot_z(hand_yaw(w)), 1.0)
+    pre = np.array([*(o.pos[:2] - d * (fp + 0.035)), h])
+    target, _ = approach(w, pre, hand_yaw(w), clear_height(w, ()))
+    return Target(target, rot_z(hand_yaw(w)), 1.0)
+
+
+def place_upright_oracle(w: World, s: Start) -> Target:
+    o = w.obj(0)
+    tcp = w.tcp_pos
+    if w.is_grasped(0):
+        rv = rotation_between(o.up, np.array([0.0, 0.0, 1.0]))
+        theta = float(np.linalg.norm(rv))
+        gp = np.asarray(o.shape.grasp_point)
+        reach = float(np.linalg.norm(np.array([[x, y, z] for x in (o.shape.lo[0], o.shape.hi[0])
+                                               for y in (o.shape.lo[1], o.shape.hi[1])
+                                               for z in (o.shape.lo[2], o.shape.hi[2])]) - gp, axis=1).max())
+        z_lift = reach + 0.03
+        z_place = tcp[2] - (o.bottom_z - 0.003)
+        target = tcp.copy()
+        target[2] = z_place + float(np.clip(theta / 0.35, 0, 1)) * (z_lift - z_place)
+        ready = float(np.clip((tcp[2] - 0.04) / (z_lift - 0.04), 0, 1)) ** 2
+        rot = _rotate(w.tcp_rot, rv * ready)
+        grip = 0.0 if theta < 0.12 and o.bottom_z < 0.012 else 1.0
+        return Target(target, rot, grip)
+    if o.up_cos >= UPRIGHT_COS + 0.02 and o.bottom_z < 0.015:
+        return retreat(w, 0, 0.0)
+    return go_grasp(w, 0)
+
+
+def _rotate(rot: np.ndarray, rotvec: np.ndarray) -> np.ndarray:
+    from openmoo.sim.geometry import quat_to_mat, rotvec_to_quat
+
+    return quat_to_mat(rotvec_to_quat(rotvec)) @ rot
+
+
+Oracle = Callable[[World, Start], Target]
+ORACLES: dict[str, Oracle] = {
+    "pick": pick_oracle,
+    "move_near": move_near_oracle,
+    "knock_over": knock_over_oracle,
+    "place_upright": place_upright_oracle,
+    "place_into": place_into_oracle,
+}
+
+
+def register_oracle(skill: str, fn: Oracle) -> None:
+    if skill in ORACLES:
+        raise ValueError(f"oracle for {skill!r} already registered")
+    ORACLES[skill] = fn
+
+
+# ------------------------------------------------------------------------------------- expert
+
+
+def to_action(w: World, t: Target) -> np.ndarray:
+    """Clip the pose error to one control step's bounds."""
+    dpos = t.pos - w.tcp_pos
+    drot = quat_to_rotvec(_mat_to_quat(t.rot @ w.tcp_rot.T))
+    a = np.concatenate([dpos, drot, [t.grip]])
+    return np.clip(a, ACTION_LOW, ACTION_HIGH).astype(np.float32)
+
+
+def _mat_to_quat(m: np.ndarray) -> np.ndarray:
+    import mujoco
+
+    q = np.empty(4)
+    mujoco.mju_mat2Quat(q, np.ascontiguousarray(m).reshape(-1))
+    return q
+
+
+class Expert:
+    """Scripted oracle for every registered skill.
+
+    noise: std of Gaussian noise (metres; 5x that in radians) added to the executed translation and
+    rotation while the hand is at least ``noise_clearance`` from every object and holds nothing.
+    """
+
+    def __init__(self, noise: float = 0.0, noise_clearance: float = 0.05, seed: int | None = None):
+        self.noise, self.noise_clearance = noise, noise_clearance
+        self.rng = np.random.default_rng(seed)
+
+    def act(self, env: TabletopEnv) -> ExpertStep:
+        w, ep = env.world, env.episode
+        try:
+            oracle = ORACLES[ep.skill]
+        except KeyError:
+            raise ValueError(f"no oracle for skill {ep.skill!r}; register one with register_oracle") from None
+        t = oracle(w, ep.start)
+        a = to_action(w, t)
+        executed = a.copy()
+        if self.noise > 0 and self._far_from_objects(w):
+            executed[:3] += self.rng.normal(0, self.noise, 3)
+            executed[3:6] += self.rng.normal(0, 5 * self.noise, 3)
+            executed = np.clip(executed, ACTION_LOW, ACTION_HIGH).astype(np.float32)
+        return ExpertStep(a, bool(t.terminate), executed)
+
+    def _far_from_objects(self, w: World) -> bool:
+        tcp = w.tcp_pos
+        for i in range(len(w.objects)):
+            if w.hand_touches(i):
+                return False
+            c = w.obj(i).corners()
+            lo, hi = c.min(axis=0), c.max(axis=0)
+            gap = np.linalg.norm(np.maximum(0, np.maximum(lo - tcp, tcp - hi)))
+            if gap < self.noise_clearance + TIP_BELOW_TCP:
+                return False
+        return True
+
+
+def run_episode(env: TabletopEnv, expert: Expert, seed: int, options: dict | None = None, on_step=None) -> dict:
+    """Run one expert episode; returns the final info (success, reason, steps, ...)."""
+    obs, info = env.reset(seed=seed, options=options)
+    while True:
+        step = expert.act(env)
+        if on_step is not None:
+            on_step(obs, step)
+        obs, _, term, trunc, info = env.step({"action": step.executed, "terminate": int(step.terminate)})
+        if term or trunc:
+            return info

@@ -1,0 +1,52 @@
+"""Writing frames as MP4 (imageio-ffmpeg) or GIF (Pillow), with captions drawn in."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from PIL import Image, ImageDraw, ImageFont
+
+
+def caption(frame: np.ndarray, lines: list[str], scale: int = 1) -> np.ndarray:
+    """Draw text lines on a dark band at the top of an RGB frame."""
+    im = Image.fromarray(frame)
+    if scale != 1:
+        im = im.resize((im.width * scale, im.height * scale), Image.NEAREST)
+    draw = ImageDraw.Draw(im)
+    font = ImageFont.load_default()
+    h = 12 * len(lines) + 4
+    draw.rectangle([0, 0, im.width, h], fill=(0, 0, 0))
+    for k, line in enumerate(lines):
+        draw.text((3, 2 + 12 * k), line, fill=(255, 255, 255), font=font)
+    return np.asarray(im)
+
+
+def write_video(path: str | Path, frames: list[np.ndarray], fps: int = 10) -> Path:
+    """Write frames (H, W, 3 uint8) to .mp4 or .gif, chosen by the file extension."""
+    path = Path(path)
+    if not frames:
+        raise ValueError("no frames to write")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    suffix = path.suffix.lower()
+    if suffix == ".gif":
+        ims = [Image.fromarray(f) for f in frames]
+        ims[0].save(path, save_all=True, append_images=ims[1:], duration=int(1000 / fps), loop=0)
+    elif suffix == ".mp4":
+        import imageio.v2 as imageio
+
+        h, w = frames[0].shape[:2]
+        pad = lambda f: np.pad(f, ((0, (-h) % 16), (0, (-w) % 16), (0, 0)))  # noqa: E731 (codec wants /16)
+        with imageio.get_writer(path, fps=fps, codec="libx264", quality=7, macro_block_size=1) as wr:
+            for f in frames:
+                wr.append_data(pad(f))
+    else:
+        raise ValueError(f"unknown video format {suffix!r}: use .mp4 or .gif")
+    return path
+
+
+def save_png(path: str | Path, frame: np.ndarray) -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    Image.fromarray(frame).save(path)
+    return path

@@ -1,0 +1,40 @@
+import json
+
+from openmoo.cli import main
+
+
+def test_catalog_table_and_json(capsys):
+    assert main(["catalog"]) == 0
+    out = capsys.readouterr().out
+    assert "red_soda_can" in out and "unseen_category 25" in out
+    assert main(["catalog", "--json", "--split", "unseen_category"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert len(d["objects"]) == 25 and all("unseen_category" in o["splits"] for o in d["objects"])
+
+
+def test_catalog_sheet(tmp_path):
+    out = tmp_path / "sheet.png"
+    assert main(["catalog", "--split", "open_world", "--sheet", str(out)]) == 0
+    assert out.stat().st_size > 1000
+
+
+def test_run_writes_video_and_first_frame(tmp_path, capsys):
+    video = tmp_path / "run.gif"
+    assert main(["run", "knock red soda can over", "--seed", "1", "--video", str(video), "--json"]) == 0
+    res = json.loads(capsys.readouterr().out)
+    assert res["success"] and res["skill"] == "knock_over"
+    assert video.stat().st_size > 10_000 and (tmp_path / "run.png").exists()
+
+
+def test_run_bad_input_is_a_clear_error(capsys):
+    assert main(["run", "juggle the banana"]) == 2
+    assert "matches none of the templates" in capsys.readouterr().err
+    assert main(["run", "pick purple egplant"]) == 2
+    assert "closest: purple eggplant" in capsys.readouterr().err
+
+
+def test_bench_expert_tiny(capsys):
+    assert main(["bench-expert", "--episodes", "1", "--skills", "pick", "--splits", "train", "--speed-steps", "20", "--json"]) == 0
+    rep = json.loads(capsys.readouterr().out)
+    assert rep["success"]["pick/train"]["episodes"] == 1
+    assert rep["speed"]["steps_per_s_rgb_seg"] > 0

@@ -1,0 +1,42 @@
+import numpy as np
+import pytest
+
+from openmoo.catalog import SKILLS
+from openmoo.sim import TabletopEnv
+from openmoo.sim.expert import Expert, run_episode
+
+
+@pytest.mark.parametrize("skill", list(SKILLS))
+def test_expert_succeeds_on_a_seeded_sample(skill):
+    env = TabletopEnv(skill=skill, segmentation=False)
+    for split, seed in (("train", 0), ("train", 1), ("unseen_object", 2), ("unseen_category", 3)):
+        info = run_episode(env, Expert(), seed, options={"split": split})
+        assert info["success"], f"{split} seed {seed}: {info['instruction']}: {info['reason']}"
+        assert info["clipped_total"] == 0  # the expert stays within the action bounds
+
+
+def test_expert_is_a_function_of_the_state():
+    """No hidden phase: asking twice about the same state gives the same label."""
+    env = TabletopEnv(skill="place_upright", segmentation=False)
+    env.reset(seed=4)
+    ex = Expert()
+    for _ in range(12):
+        a, b = ex.act(env), ex.act(env)
+        np.testing.assert_array_equal(a.action, b.action)
+        assert a.terminate == b.terminate
+        env.step(a.action)
+
+
+def test_noise_changes_execution_not_labels_and_expert_still_succeeds():
+    env = TabletopEnv(skill="pick", segmentation=False)
+    noisy, clean = Expert(noise=0.01, seed=0), Expert()
+    env.reset(seed=5)
+    differed = 0
+    while True:
+        s = noisy.act(env)
+        np.testing.assert_array_equal(s.action, clean.act(env).action)
+        differed += int(not np.array_equal(s.action, s.executed))
+        _, _, term, trunc, info = env.step({"action": s.executed, "terminate": int(s.terminate)})
+        if term or trunc:
+            break
+    assert differed >= 3 and info["success"], info["reason"]
