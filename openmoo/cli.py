@@ -5,6 +5,10 @@
     moo catalog --sheet sheet.png       # a picture of every object with its name
     moo run "pick red soda can" --video out/run.mp4
     moo bench-expert --episodes 100 --workers 2
+    moo collect --out data/paper --mix paper --episodes 5000 --workers 2
+    moo dataset stats data/paper        # counts per skill/object + a bar chart PNG
+    moo dataset show data/paper --episode 3 --out ep3.gif
+    moo dataset check data/paper        # every bad episode, by file
 """
 
 from __future__ import annotations
@@ -65,6 +69,61 @@ def _bench_expert(args) -> int:
     return 0
 
 
+def _collect(args) -> int:
+    from openmoo.data import collect, make_plan
+
+    plan = make_plan(args.skills.split(",") if args.skills else None, args.split, args.mix, seed=args.seed, noise=args.noise,
+                     keep_failures=args.keep_failures, image_size=args.image_size, variant=args.variant)
+    command = "moo " + " ".join(sys.argv[1:]) if sys.argv[0].endswith("moo") else ""
+    st = collect(args.out, plan, args.episodes, workers=args.workers, command=command)
+    print(f"{args.out}: {st['episodes']} new episodes ({st['skipped']} slots skipped after {plan.max_attempts} failed attempts) "
+          f"in {st['seconds']:.0f} s, {st['episodes_per_hour']:.0f} episodes/hour")
+    return 0
+
+
+def _dataset(args) -> int:
+    from openmoo.data import Dataset, check, plot_stats
+
+    if args.action == "check":
+        problems = check(args.dir)
+        for p in problems:
+            print(p)
+        print(f"{len(problems)} problem(s)")
+        return 1 if problems else 0
+    ds = Dataset(args.dir)
+    if args.action == "stats":
+        st = ds.stats()
+        png = plot_stats(st, args.plot or str(ds.root / "stats.png"))
+        if args.json:
+            print(json.dumps(st, indent=1))
+            return 0
+        print(f"{st['episodes']} episodes, {st['steps']} steps (mean {st['mean_steps']:.1f}), "
+              f"{st['bytes'] / 1e6:.1f} MB ({st['bytes_per_episode'] / 1e3:.0f} kB/episode), {st['skipped_slots']} skipped slots")
+        print("per skill:  " + ", ".join(f"{k} {v}" for k, v in st["per_skill"].items()))
+        print("per split:  " + ", ".join(f"{k} {v}" for k, v in st["per_split"].items()))
+        print("per object: " + ", ".join(f"{k} {v}" for k, v in st["per_object"].items()))
+        print(f"chart: {png}")
+        return 0
+    from openmoo.video import caption, write_video
+
+    if not 0 <= args.episode < len(ds):
+        raise ValueError(f"episode {args.episode} out of range: the dataset has {len(ds)} episodes (0..{len(ds) - 1})")
+    ep = ds.episode(args.episode)
+    m = ep.meta
+    frames = [caption(ep.rgb(t), [m["instruction"], f"step {t}  seed {m['seed']}"], scale=3) for t in range(ep.steps)]
+    out = args.out or f"episode_{args.episode:06d}.gif"
+    print(f"wrote {write_video(out, frames)} ({ep.steps} frames: {m['instruction']!r}, {m['reason']})")
+    return 0
+
+
+def _bench_dataset(args) -> int:
+    from openmoo.data.bench import bench_dataset, format_report
+
+    rep = bench_dataset(args.episodes, tuple(int(w) for w in args.workers.split(",")), args.windows)
+    print(json.dumps(rep, indent=1) if args.json else format_report(rep))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="moo", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = p.add_subparsers(dest="command", required=True)
@@ -95,6 +154,36 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--speed-steps", type=int, default=300)
     b.add_argument("--json", action="store_true")
     b.set_defaults(fn=_bench_expert)
+
+    c = sub.add_parser("collect", help="collect scripted-expert demonstrations (parallel, resumable)")
+    c.add_argument("--out", required=True, metavar="DIR")
+    c.add_argument("--skills", help="comma-separated skills, e.g. pick,move_near")
+    c.add_argument("--split", default="train")
+    c.add_argument("--mix", help="a preset instead of --skills/--split: 'paper' (core objects in every skill, diverse in pick)")
+    c.add_argument("--episodes", type=int, required=True)
+    c.add_argument("--workers", type=int, default=1)
+    c.add_argument("--seed", type=int, default=0)
+    c.add_argument("--noise", type=float, default=0.0, help="recovery noise (m) on executed actions, away from contact")
+    c.add_argument("--keep-failures", action="store_true", help="also keep failed attempts, under DIR/failures")
+    c.add_argument("--image-size", type=int, default=128)
+    c.add_argument("--variant", default="default")
+    c.set_defaults(fn=_collect)
+
+    d = sub.add_parser("dataset", help="inspect a dataset: stats, show, check")
+    d.add_argument("action", choices=["stats", "show", "check"])
+    d.add_argument("dir")
+    d.add_argument("--episode", type=int, default=0)
+    d.add_argument("--out", help="video path for show (.gif or .mp4)")
+    d.add_argument("--plot", help="chart path for stats (default DIR/stats.png)")
+    d.add_argument("--json", action="store_true")
+    d.set_defaults(fn=_dataset)
+
+    bd = sub.add_parser("bench-dataset", help="collection speed (1 and 2 workers), bytes/episode, reader windows/s")
+    bd.add_argument("--episodes", type=int, default=40)
+    bd.add_argument("--workers", default="1,2")
+    bd.add_argument("--windows", type=int, default=500)
+    bd.add_argument("--json", action="store_true")
+    bd.set_defaults(fn=_bench_dataset)
     return p
 
 

@@ -555,7 +555,7 @@ objects:
   - {id: yellow_apple, name: yellow apple, category: apple, color: yellow, size: medium, split: diverse, look: {color: yellow}, descriptions: [yellow apple, yellow apple fruit, yellow piece of fruit]}
   - {id: dark_red_apple, name: dark red apple, category: apple, color: dark red, size: medium, split: diverse, look: {color: dark_red}, descriptions: [dark red apple, dark red apple fruit, dark red piece of fruit]}
   - {id: orange, name: orange, category: orange_fruit, color: orange, size: medium, split: core, eval_seen: true, look: {color: orange}, descriptions: [orange, orange fruit, citrus fruit]}
-  - {id: small_small_orange, name: small small orange, category: orange_fruit, color: small, size: small, split: diverse, look: {color: orange}, descriptions: [small small orange, small orange fruit, small citrus fruit]}
+  - {id: small_orange, name: small orange, category: orange_fruit, color: orange, size: small, split: diverse, look: {color: orange}, descriptions: [small orange, small orange fruit, small citrus fruit]}
   - {id: yellow_banana, name: yellow banana, category: banana, color: yellow, size: medium, split: core, eval_seen: true, look: {color: yellow}, descriptions: [yellow banana, yellow banana fruit, yellow ripe banana]}
   - {id: green_banana, name: green banana, category: banana, color: green, size: medium, split: diverse, eval_seen: true, look: {color: lime, tip: dark_green}, descriptions: [green banana, green banana fruit, green ripe banana]}
   - {id: brown_banana, name: brown banana, category: banana, color: brown, size: medium, split: diverse, look: {color: tan, tip: brown}, descriptions: [brown banana, brown banana fruit, brown ripe banana]}

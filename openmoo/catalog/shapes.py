@@ -300,7 +300,8 @@ def banana(length=0.18, r=0.017, color="yellow", tip="brown", bend=0.9, segments
     end = radius * math.sin(bend / 2)
     geoms.append(Geom("sphere", (r * 0.45,), (end, -(radius * (1 - math.cos(bend / 2))) / 2, r), color=tip, collide=False))
     geoms.append(Geom("sphere", (r * 0.45,), (-end, -(radius * (1 - math.cos(bend / 2))) / 2, r), color=tip, collide=False))
-    return Shape(geoms, grasp_point=(0, 0, r), grasp_axis=Y_AXIS)
+    mid_y = radius * (1 - math.cos(bend / 2)) / 2  # the arc's middle, where the jaw must be centred
+    return Shape(geoms, grasp_point=(0, mid_y, r), grasp_axis=Y_AXIS)
 
 
 def rod(length=0.14, r=0.012, color="blue", cap=None, cap_len=0.035, taper=1.0, end=None, end_color="green") -> Shape:

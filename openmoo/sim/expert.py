@@ -98,23 +98,45 @@ def _footprint_disc(o: ObjectState) -> tuple[np.ndarray, float]:
     return centre, float(np.linalg.norm(c - centre, axis=1).max())
 
 
-def free_spot_near(w: World, i: int, j: int) -> tuple[np.ndarray, np.ndarray]:
+PALM_HALF = (0.064, 0.022)  # palm half extents along the jaw (hand x) and across it (hand y)
+
+
+def _side_clearance(w: World, i: int, j: int, u: np.ndarray) -> tuple[float, np.ndarray]:
+    """Held object i is to be set down next to object j, on j's side ``u``. Of the two wrist yaws
+    that square the hand with ``u`` (jaw along u, or across it), pick the one needing less room;
+    return (room along u, jaw direction). Room counts the held object's reach and, when j is
+    taller than the palm will be, the palm's."""
+    x, y = w.obj(i), w.obj(j)
+    palm_z = w.tcp_pos[2] - x.bottom_z + 0.006 + PALM_ABOVE_TCP  # palm underside once set down
+    tall = y.top_z > palm_z - 0.01
+    rel = x.corners()[:, :2] - x.pos[:2]
+    hand_x, hand_y = w.tcp_rot[:2, 0], w.tcp_rot[:2, 1]
+    reach_x = float(np.abs(rel @ hand_x).max())  # the object's reach along the jaw, in the hand
+    reach_y = float(np.abs(rel @ hand_y).max())
+    along = (max(reach_x, PALM_HALF[0] if tall else 0.0), np.array([u[0], u[1], 0.0]))
+    across = (max(reach_y, PALM_HALF[1] if tall else 0.0), np.array([-u[1], u[0], 0.0]))
+    return min(along, across, key=lambda o: o[0])
+
+
+def free_spot_near(w: World, i: int, j: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Where to put object i next to object j: on the side facing i if that spot is free, else
-    the nearest free direction around j. Returns (xy, direction from j)."""
+    the nearest free direction around j. Returns (xy, direction from j, jaw direction to use)."""
     x, y = w.obj(i), w.obj(j)
     pref = x.pos[:2] - y.pos[:2]
     pref = pref / max(float(np.linalg.norm(pref)), 1e-6)
-    half = w.gripper_gap / 2 if w.is_grasped(i) else _footprint_disc(x)[1]
     _, reach = _footprint_disc(x)
     others = [_footprint_disc(w.obj(k)) for k in range(len(w.objects)) if k not in (i, j)]
+    first = None
     for off in sorted(np.deg2rad(np.arange(-180, 180, 20)), key=abs):
         c, s = np.cos(off), np.sin(off)
         u = np.array([c * pref[0] - s * pref[1], s * pref[0] + c * pref[1]])
-        dest = y.pos[:2] + u * min(NEAR_M - 0.015, extent_along(y, u) + half + 0.02)
+        room, jaw = _side_clearance(w, i, j, u)
+        dest = y.pos[:2] + u * min(NEAR_M - 0.015, extent_along(y, u) + room + 0.015)
+        first = first or (dest, u, jaw)
         inside_table = abs(dest[0]) < 0.3 and -0.2 < dest[1] < 0.25
         if inside_table and all(np.linalg.norm(dest - cen) > r + reach * 0.8 for cen, r in others):
-            return dest, u
-    return y.pos[:2] + pref * min(NEAR_M - 0.015, extent_along(y, pref) + half + 0.02), pref
+            return dest, u, jaw
+    return first
 
 
 def clear_height(w: World, skip: tuple[int, ...]) -> float:
@@ -214,12 +236,11 @@ def pick_oracle(w: World, s: Start) -> Target:
 def move_near_oracle(w: World, s: Start) -> Target:
     x, y = w.obj(0), w.obj(1)
     d = float(np.linalg.norm(x.pos[:2] - y.pos[:2]))
-    placed = d <= NEAR_M - 0.02 and x.bottom_z < 0.02 and np.linalg.norm(x.pos[:2] - s.positions[0][:2]) > 0.06
+    placed = d <= NEAR_M - 0.01 and x.bottom_z < 0.02 and np.linalg.norm(x.pos[:2] - s.positions[0][:2]) > 0.06
     if w.is_grasped(0):
-        dest, u = free_spot_near(w, 0, 1)
-        yaw = jaw_yaw(w, np.array([u[0], u[1], 0.0]))  # narrow side of the object towards Y
-        t, xy_err = carry(w, 0, dest, 0.006, yaw, skip=(0,))
-        there = xy_err < 0.015 or (d <= NEAR_M - 0.015 and "other" in w.contacts(0))
+        dest, u, jaw = free_spot_near(w, 0, 1)
+        t, xy_err = carry(w, 0, dest, 0.006, jaw_yaw(w, jaw), skip=(0,))
+        there = (xy_err < 0.015 or "other" in w.contacts(0)) and d <= NEAR_M - 0.012
         if there and (x.bottom_z < 0.014 or "table" in w.contacts(0)):
             t.grip = 0.0
         return t
