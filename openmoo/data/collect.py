@@ -1,0 +1,236 @@
+"""Parallel, resumable collection of scripted-expert demonstrations.
+
+    moo collect --out data/pick --skills pick --split train --episodes 200 --workers 2 --seed 0
+    moo collect --out data/paper --mix paper --episodes 5000 --workers 2     # the paper's data shape
+
+The dataset has ``episodes`` slots. Slot ``k`` gets its skill and split from the plan (a seeded
+draw, so the same command gives the same dataset) and tries expert episodes with seeds derived
+from (seed, k, attempt) until one succeeds (at most ``max_attempts``). Each finished slot is one
+file written atomically; a slot whose attempts all fail leaves a ``.skip`` marker. Running the same
+command again continues with the slots that have neither, so a ``kill -9`` loses at most the
+episodes in flight, and nothing is duplicated or half-written.
+"""
+
+from __future__ import annotations
+
+import json
+import multiprocessing as mp
+import os
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from openmoo.catalog import SPLITS, check_choice
+from openmoo.data.format import EPISODE_DIR, FORMAT_VERSION, DatasetError, EpisodeRecord, episode_path, write_episode
+
+# The paper: 59,051 episodes, 13,239 of them diverse-object picks; the rest use the core objects
+# across the skills. (skill, split, share of episodes)
+MIXES: dict[str, list[tuple[str, str, float]]] = {
+    "paper": [
+        ("pick", "diverse", 13239 / 59051),
+        *[(s, "core", (1 - 13239 / 59051) / 5) for s in ("pick", "move_near", "knock_over", "place_upright", "place_into")],
+    ],
+}
+
+
+@dataclass
+class Plan:
+    """What a dataset folder is collected with; stored in dataset.json and checked on resume."""
+
+    entries: list[tuple[str, str, float]]  # (skill, split, weight)
+    seed: int = 0
+    noise: float = 0.0
+    keep_failures: bool = False
+    max_attempts: int = 5
+    image_size: int = 128
+    variant: str = "default"
+    mix: str | None = None
+
+    def slot(self, k: int) -> tuple[str, str]:
+        w = np.array([e[2] for e in self.entries], dtype=float)
+        i = int(np.random.default_rng([self.seed, k, 7]).choice(len(w), p=w / w.sum()))
+        return self.entries[i][0], self.entries[i][1]
+
+    def episode_seed(self, k: int, attempt: int) -> int:
+        return int(np.random.SeedSequence([self.seed, k, attempt]).generate_state(1)[0] & 0x7FFFFFFF)
+
+    def comparable(self) -> dict:
+        d = asdict(self)
+        d["entries"] = [list(e) for e in self.entries]
+        return d
+
+
+def make_plan(skills: list[str] | None, split: str, mix: str | None, **kw) -> Plan:
+    from openmoo.sim.skills import get_skill
+
+    if mix is not None:
+        if mix not in MIXES:
+            raise ValueError(f"unknown mix {mix!r}; valid: {', '.join(MIXES)}")
+        return Plan(entries=list(MIXES[mix]), mix=mix, **kw)
+    check_choice("split", split, SPLITS)
+    if not skills:
+        raise ValueError("give --skills or --mix")
+    for s in skills:
+        get_skill(s)
+    return Plan(entries=[(s, split, 1.0) for s in skills], **kw)
+
+
+def dataset_header(plan: Plan, episodes: int, command: str) -> dict:
+    from openmoo.catalog import load_catalog
+    from openmoo.sim import env as env_mod
+    from openmoo.sim import scene
+
+    cat = load_catalog()
+    return {
+        "format": "openmoo-dataset",
+        "format_version": FORMAT_VERSION,
+        "episodes": episodes,
+        "plan": plan.comparable(),
+        "command": command,
+        "catalog": {"name": cat.name, "objects": len(cat)},
+        "simulator": {
+            "version": env_mod.SIM_VERSION,
+            "control_hz": env_mod.CONTROL_HZ,
+            "substeps": env_mod.SUBSTEPS,
+            "timestep": scene.TIMESTEP,
+            "action_low": env_mod.ACTION_LOW.tolist(),
+            "action_high": env_mod.ACTION_HIGH.tolist(),
+        },
+        "camera": {
+            "name": "head",
+            "pos": scene.CAMERA_POS.tolist(),
+            "lookat": scene.CAMERA_LOOKAT.tolist(),
+            "fovy": scene.CAMERA_FOVY,
+            "image_size": plan.image_size,
+            "quality": "fast",
+        },
+        "created": time.strftime("%Y-%m-%dT%H:%M:%S"),
+    }
+
+
+# ------------------------------------------------------------------------------ worker side
+_ENVS: dict = {}
+
+
+def _worker_init() -> None:
+    os.environ.setdefault("LP_NUM_THREADS", "1")
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+
+def record_episode(env, expert, seed: int, options: dict | None = None) -> EpisodeRecord:
+    """Run one expert episode, keeping every frame the camera saw and every label."""
+    obs, info = env.reset(seed=seed, options=options)
+    seg0 = env.render_seg()
+    rgb, proprio, action, executed, term = [], [], [], [], []
+    while True:
+        step = expert.act(env)
+        rgb.append(obs["rgb"])
+        proprio.append(obs["proprio"])
+        action.append(step.action)
+        executed.append(step.executed)
+        term.append(int(step.terminate))
+        obs, _, t, tr, info = env.step({"action": step.executed, "terminate": int(step.terminate)})
+        if t or tr:
+            break
+    meta = {
+        "instruction": info["instruction"],
+        "skill": info["skill"],
+        "split": info["split"],
+        "seed": seed,
+        "targets": info["targets"],
+        "target_names": [o["name"] for o in info["objects"][: len(info["targets"])]],
+        "objects": info["objects"],
+        "success": bool(info["success"]),
+        "reason": info["reason"],
+        "failure": info["failure"],
+        "truncated": bool(tr),
+        "noise": expert.noise,
+        "variant": env.variant.name,
+        "detections": None,  # filled in beside the episode by the detector (detections/<name>/)
+    }
+    return EpisodeRecord(meta, rgb, np.array(proprio), np.array(action), np.array(executed), np.array(term, np.uint8), seg0)
+
+
+def _collect_slot(job: tuple[str, dict, int]) -> dict:
+    from openmoo.sim.env import TabletopEnv
+    from openmoo.sim.expert import Expert
+
+    root, plan_d, k = job
+    plan = Plan(**{**plan_d, "entries": [tuple(e) for e in plan_d["entries"]]})
+    skill, split = plan.slot(k)
+    key = (skill, split)
+    if key not in _ENVS:
+        _ENVS[key] = TabletopEnv(skill=skill, split=split, variant=plan.variant, image_size=plan.image_size, segmentation=False)
+    env = _ENVS[key]
+    attempts = 0
+    for attempt in range(plan.max_attempts):
+        seed = plan.episode_seed(k, attempt)
+        rec = record_episode(env, Expert(noise=plan.noise, seed=seed), seed)
+        attempts += 1
+        if rec.meta["success"]:
+            write_episode(Path(root), k, rec)
+            return {"slot": k, "attempts": attempts, "success": True, "steps": len(rec.rgb)}
+        if plan.keep_failures:
+            write_episode(Path(root) / "failures", k * 100 + attempt, rec)
+    marker = episode_path(Path(root), k).with_suffix(".skip")
+    marker.write_text(json.dumps({"slot": k, "attempts": attempts, "reason": rec.meta["reason"]}))
+    return {"slot": k, "attempts": attempts, "success": False, "steps": 0}
+
+
+# ------------------------------------------------------------------------------ driver
+def pending_slots(root: Path, episodes: int) -> list[int]:
+    d = Path(root) / EPISODE_DIR
+    for stale in d.glob("*.tmp*"):  # left by a killed writer: never a finished episode
+        stale.unlink()
+    done = {int(p.stem) for p in d.glob("*.zip")} | {int(p.stem) for p in d.glob("*.skip")}
+    return [k for k in range(episodes) if k not in done]
+
+
+def collect(root: str | Path, plan: Plan, episodes: int, workers: int = 1, command: str = "", progress: bool = True) -> dict:
+    root = Path(root)
+    (root / EPISODE_DIR).mkdir(parents=True, exist_ok=True)
+    header_path = root / "dataset.json"
+    header = dataset_header(plan, episodes, command)
+    if header_path.exists():
+        old = json.loads(header_path.read_text())
+        if old.get("format_version") != FORMAT_VERSION:
+            raise DatasetError(f"{header_path}: format version {old.get('format_version')}, this openmoo writes {FORMAT_VERSION}")
+        if old["plan"] != header["plan"]:
+            raise DatasetError(
+                f"{root} was collected with a different plan: {old['plan']} (now {header['plan']}); use another --out"
+            )
+        header["created"] = old["created"]
+    tmp = header_path.with_suffix(".tmp")
+    tmp.write_text(json.dumps(header, indent=1))
+    os.replace(tmp, header_path)
+
+    todo = pending_slots(root, episodes)
+    jobs = [(str(root), plan.comparable(), k) for k in todo]
+    stats = {"slots": len(todo), "episodes": 0, "attempts": 0, "skipped": 0}
+    t0 = time.perf_counter()
+    bar = tqdm(total=episodes, initial=episodes - len(todo), desc="collect", unit="ep", disable=not progress)
+
+    def account(r: dict) -> None:
+        stats["attempts"] += r["attempts"]
+        stats["episodes"] += int(r["success"])
+        stats["skipped"] += int(not r["success"])
+        bar.update()
+        rate = stats["episodes"] / max(time.perf_counter() - t0, 1e-9) * 3600
+        bar.set_postfix(success=f"{stats['episodes'] / max(stats['attempts'], 1):.1%}", ep_per_h=f"{rate:.0f}")
+
+    if workers > 1 and jobs:
+        ctx = mp.get_context("spawn")
+        with ctx.Pool(workers, initializer=_worker_init) as pool:
+            for r in pool.imap_unordered(_collect_slot, jobs, chunksize=2):
+                account(r)
+    else:
+        for j in jobs:
+            account(_collect_slot(j))
+    bar.close()
+    stats["seconds"] = time.perf_counter() - t0
+    stats["episodes_per_hour"] = stats["episodes"] / max(stats["seconds"], 1e-9) * 3600
+    return stats
+

@@ -1,0 +1,149 @@
+"""Reading datasets: validation on open, random access, training windows, statistics.
+
+    ds = Dataset("data/paper")                 # validates the header and every episode file
+    ep = ds.episode(3)                         # EpisodeFile: .meta, .steps, .rgb(t), .array("action")
+    w = ds.window(3, t=10, history=6)          # last 6 frames up to step 10 and the action at 10
+    len(ds.steps())                            # every (episode, step) pair, for sampling
+"""
+
+from __future__ import annotations
+
+import collections
+import json
+from functools import cached_property
+from pathlib import Path
+
+import numpy as np
+
+from openmoo.data.format import EPISODE_DIR, FORMAT_VERSION, DatasetError, EpisodeFile
+
+
+class Dataset:
+    def __init__(self, root: str | Path, include_failures: bool = False):
+        self.root = Path(root)
+        header = self.root / "dataset.json"
+        if not header.exists():
+            raise DatasetError(f"{self.root} is not an openmoo dataset (no dataset.json)")
+        try:
+            self.header = json.loads(header.read_text())
+        except json.JSONDecodeError as e:
+            raise DatasetError(f"{header}: not valid JSON ({e})") from None
+        v = self.header.get("format_version")
+        if v != FORMAT_VERSION:
+            raise DatasetError(f"{header}: dataset format version {v}, this openmoo reads {FORMAT_VERSION}")
+        paths = sorted((self.root / EPISODE_DIR).glob("*.zip"))
+        if include_failures:
+            paths += sorted((self.root / "failures" / EPISODE_DIR).glob("*.zip"))
+        self.paths = paths
+        self._files: dict[int, EpisodeFile] = {}
+        for i in range(len(paths)):  # opening checks each file's directory, version and members
+            self.episode(i)
+
+    def __len__(self) -> int:
+        return len(self.paths)
+
+    def episode(self, i: int) -> EpisodeFile:
+        if i not in self._files:
+            self._files[i] = EpisodeFile(self.paths[i])
+        return self._files[i]
+
+    @cached_property
+    def metas(self) -> list[dict]:
+        return [self.episode(i).meta for i in range(len(self))]
+
+    def steps(self) -> list[tuple[int, int]]:
+        return [(i, t) for i in range(len(self)) for t in range(self.episode(i).steps)]
+
+    def window(self, i: int, t: int, history: int = 6) -> dict:
+        """The last ``history`` frames up to step t (oldest first) and the labels at each.
+
+        At the start of an episode the window is padded by repeating frame 0 and its proprio;
+        ``pad`` is True for padded slots (their actions repeat step 0's and should not be trained on)."""
+        ep = self.episode(i)
+        idx = np.arange(t - history + 1, t + 1)
+        pad = idx < 0
+        idx = np.clip(idx, 0, None)
+        frames = {}
+        rgb = np.stack([frames.setdefault(j, ep.rgb(int(j))) for j in idx])
+        return {
+            "rgb": rgb,  # (history, H, W, 3) uint8
+            "proprio": ep.array("proprio")[idx],  # (history, 8)
+            "action": ep.array("action")[idx],  # (history, 7): label at each slot
+            "terminate": ep.array("terminate")[idx],  # (history,)
+            "pad": pad,
+            "episode": i,
+            "step": t,
+        }
+
+    def stats(self) -> dict:
+        by_skill = collections.Counter(m["skill"] for m in self.metas)
+        by_object = collections.Counter(m["targets"][0] for m in self.metas)
+        by_skill_object: dict[str, collections.Counter] = collections.defaultdict(collections.Counter)
+        for m in self.metas:
+            by_skill_object[m["targets"][0]][m["skill"]] += 1
+        sizes = [p.stat().st_size for p in self.paths]
+        steps = [m["steps"] for m in self.metas]
+        skipped = len(list((self.root / EPISODE_DIR).glob("*.skip")))
+        return {
+            "episodes": len(self),
+            "skipped_slots": skipped,
+            "steps": int(sum(steps)),
+            "mean_steps": float(np.mean(steps)) if steps else 0.0,
+            "bytes": int(sum(sizes)),
+            "bytes_per_episode": float(np.mean(sizes)) if sizes else 0.0,
+            "success": int(sum(m["success"] for m in self.metas)),
+            "per_skill": dict(by_skill),
+            "per_split": dict(collections.Counter(m["split"] for m in self.metas)),
+            "per_object": dict(by_object.most_common()),
+            "per_object_skill": {k: dict(v) for k, v in by_skill_object.items()},
+        }
+
+
+def check(root: str | Path) -> list[str]:
+    """Every problem in a dataset folder, one line each (empty list: all good)."""
+    root = Path(root)
+    problems = []
+    try:
+        header = json.loads((root / "dataset.json").read_text())
+        if header.get("format_version") != FORMAT_VERSION:
+            problems.append(f"{root / 'dataset.json'}: format version {header.get('format_version')}, expected {FORMAT_VERSION}")
+    except (OSError, json.JSONDecodeError) as e:
+        problems.append(f"{root / 'dataset.json'}: {e}")
+    for p in sorted((root / EPISODE_DIR).glob("*.zip")):
+        try:
+            ep = EpisodeFile(p)
+            ep.verify()
+            ep.close()
+        except DatasetError as e:
+            problems.append(str(e))
+    for p in sorted((root / EPISODE_DIR).glob("*.tmp*")):
+        problems.append(f"{p}: unfinished write (removed by the next `moo collect`)")
+    return problems
+
+
+def plot_stats(stats: dict, path: str | Path, title: str = "") -> Path:
+    """Bar chart of episodes per target object, stacked by skill (the paper's object-distribution figure)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    objs = list(stats["per_object"])
+    skills = sorted(stats["per_skill"], key=lambda s: -stats["per_skill"][s])
+    fig, ax = plt.subplots(figsize=(max(8, 0.16 * len(objs) + 2), 4.5))
+    bottom = np.zeros(len(objs))
+    for s in skills:
+        vals = np.array([stats["per_object_skill"][o].get(s, 0) for o in objs], dtype=float)
+        ax.bar(range(len(objs)), vals, bottom=bottom, label=f"{s} ({stats['per_skill'][s]})", width=0.8)
+        bottom += vals
+    ax.set_xticks(range(len(objs)))
+    ax.set_xticklabels([o.replace("_", " ") for o in objs], rotation=90, fontsize=6)
+    ax.set_ylabel("episodes")
+    ax.set_title(title or f"{stats['episodes']} episodes, {len(objs)} target objects")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path

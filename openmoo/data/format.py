@@ -1,0 +1,151 @@
+"""The on-disk demonstration dataset (format version 1).
+
+Layout of a dataset folder::
+
+    DIR/
+      dataset.json              format version, catalog, simulator and camera settings, collection plan
+      episodes/000000.zip       one file per episode slot, written atomically (tmp file + rename)
+      episodes/000001.zip
+      detections/<detector>/000000.json   first-frame detections and mask, filled in by the detector
+                                          (added later, beside the episodes; never rewrites them)
+
+An episode file is an uncompressed zip (so any member can be read without the others) holding:
+
+    meta.json        instruction, skill, split, seed, target object ids and names, success, reason,
+                     steps, all objects in the scene, expert noise, format version
+    proprio.npy      float32 (T, 8)   TCP position, quaternion, jaw gap before each action
+    action.npy       float32 (T, 7)   the expert's clean action label at each step
+    executed.npy     float32 (T, 7)   what was sent to the simulator (label + recovery noise)
+    terminate.npy    uint8   (T,)     1 on the last step if the expert declared the task done
+    seg0.png         uint16 PNG       first-frame segmentation + 1 (0 = background)
+    rgb/0000.png ... uint8 PNG (H, W, 3), frame t is what the camera saw before action t
+
+PNG gives lossless compression per frame and random access to any (episode, step): reading frame
+``t`` decodes one member. Training windows are the last ``k`` frames up to ``t``; at the start of an
+episode the window is padded by repeating frame 0 (and ``pad_mask`` says which slots are padding).
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import os
+import zipfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from PIL import Image
+
+FORMAT_VERSION = 1
+EPISODE_DIR = "episodes"
+
+
+class DatasetError(ValueError):
+    pass
+
+
+def episode_path(root: Path, index: int) -> Path:
+    return Path(root) / EPISODE_DIR / f"{index:06d}.zip"
+
+
+def _npy_bytes(a: np.ndarray) -> bytes:
+    buf = io.BytesIO()
+    np.save(buf, a, allow_pickle=False)
+    return buf.getvalue()
+
+
+def _png_bytes(a: np.ndarray) -> bytes:
+    buf = io.BytesIO()
+    Image.fromarray(a).save(buf, format="PNG", compress_level=3)
+    return buf.getvalue()
+
+
+@dataclass
+class EpisodeRecord:
+    """One episode in memory, as the collector produces it."""
+
+    meta: dict
+    rgb: list[np.ndarray]
+    proprio: np.ndarray
+    action: np.ndarray
+    executed: np.ndarray
+    terminate: np.ndarray
+    seg0: np.ndarray
+
+
+def write_episode(root: Path, index: int, rec: EpisodeRecord) -> Path:
+    """Write atomically: a crash leaves either no file or a complete one."""
+    path = episode_path(root, index)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(f".tmp{os.getpid()}")
+    meta = dict(rec.meta, format_version=FORMAT_VERSION, steps=len(rec.rgb))
+    with zipfile.ZipFile(tmp, "w", compression=zipfile.ZIP_STORED) as z:
+        z.writestr("meta.json", json.dumps(meta))
+        z.writestr("proprio.npy", _npy_bytes(rec.proprio.astype(np.float32)))
+        z.writestr("action.npy", _npy_bytes(rec.action.astype(np.float32)))
+        z.writestr("executed.npy", _npy_bytes(rec.executed.astype(np.float32)))
+        z.writestr("terminate.npy", _npy_bytes(rec.terminate.astype(np.uint8)))
+        z.writestr("seg0.png", _png_bytes((rec.seg0 + 1).astype(np.uint16)))
+        for t, frame in enumerate(rec.rgb):
+            z.writestr(f"rgb/{t:04d}.png", _png_bytes(frame))
+    with open(tmp, "rb") as f:
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+    return path
+
+
+class EpisodeFile:
+    """Lazy reader of one episode file; members are read on demand."""
+
+    def __init__(self, path: Path):
+        self.path = Path(path)
+        try:
+            self._zip = zipfile.ZipFile(self.path)
+            self.meta = json.loads(self._zip.read("meta.json"))
+        except (zipfile.BadZipFile, KeyError, json.JSONDecodeError, OSError, EOFError) as e:
+            raise DatasetError(f"{self.path}: corrupt or truncated episode file ({e})") from None
+        v = self.meta.get("format_version")
+        if v != FORMAT_VERSION:
+            raise DatasetError(f"{self.path}: episode format version {v}, this openmoo reads {FORMAT_VERSION}")
+        self.steps = int(self.meta["steps"])
+        names = set(self._zip.namelist())
+        missing = [n for n in ("proprio.npy", "action.npy", "terminate.npy", "seg0.png") if n not in names]
+        missing += [f"rgb/{t:04d}.png" for t in (0, self.steps - 1) if f"rgb/{t:04d}.png" not in names]
+        if missing:
+            raise DatasetError(f"{self.path}: missing members {missing}")
+        self._arrays: dict[str, np.ndarray] = {}
+
+    def _read(self, name: str) -> bytes:
+        try:
+            return self._zip.read(name)
+        except (zipfile.BadZipFile, KeyError, OSError, EOFError) as e:
+            raise DatasetError(f"{self.path}: cannot read {name} ({e})") from None
+
+    def array(self, name: str) -> np.ndarray:
+        if name not in self._arrays:
+            self._arrays[name] = np.load(io.BytesIO(self._read(f"{name}.npy")), allow_pickle=False)
+        return self._arrays[name]
+
+    def rgb(self, t: int) -> np.ndarray:
+        if not 0 <= t < self.steps:
+            raise IndexError(f"{self.path}: step {t} out of range 0..{self.steps - 1}")
+        return np.asarray(Image.open(io.BytesIO(self._read(f"rgb/{t:04d}.png"))).convert("RGB"))
+
+    def seg0(self) -> np.ndarray:
+        return np.asarray(Image.open(io.BytesIO(self._read("seg0.png")))).astype(np.int32) - 1
+
+    def verify(self) -> None:
+        """Read every member and check its CRC (slow; `moo dataset check`)."""
+        try:
+            bad = self._zip.testzip()
+        except (zipfile.BadZipFile, OSError, EOFError) as e:
+            raise DatasetError(f"{self.path}: {e}") from None
+        if bad is not None:
+            raise DatasetError(f"{self.path}: member {bad} is corrupt (CRC mismatch)")
+        for n in ("proprio", "action", "terminate"):
+            if len(self.array(n)) != self.steps:
+                raise DatasetError(f"{self.path}: {n} has {len(self.array(n))} rows, expected {self.steps}")
+
+    def close(self) -> None:
+        self._zip.close()

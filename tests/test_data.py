@@ -1,0 +1,142 @@
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+import zipfile
+
+import numpy as np
+import pytest
+
+from openmoo.cli import main
+from openmoo.data import Dataset, DatasetError, check, collect, make_plan
+from openmoo.data.collect import record_episode
+from openmoo.data.format import episode_path
+
+
+@pytest.fixture(scope="module")
+def small(tmp_path_factory):
+    root = tmp_path_factory.mktemp("ds") / "pick"
+    plan = make_plan(["pick", "knock_over"], "train", None, seed=3)
+    collect(root, plan, 3, workers=1, progress=False)
+    return root, plan
+
+
+def test_round_trip(small):
+    root, plan = small
+    ds = Dataset(root)
+    assert len(ds) == 3
+    m = ds.episode(1).meta
+    assert m["success"] and m["skill"] in ("pick", "knock_over") and m["targets"] and m["target_names"]
+    assert set(m) >= {"instruction", "seed", "objects", "reason", "detections", "format_version"}
+    ep = ds.episode(1)
+    assert ep.rgb(0).shape == (128, 128, 3) and ep.array("action").shape == (ep.steps, 7)
+    assert ep.array("proprio").shape == (ep.steps, 8) and ep.array("terminate")[-1] == 1
+    assert (ep.seg0() == 0).sum() > 0  # the target is visible in the first frame
+    # The stored frames are exactly what the camera saw (lossless), for the slot's seed.
+    from openmoo.sim import TabletopEnv
+    from openmoo.sim.expert import Expert
+
+    skill, split = plan.slot(1)
+    rec = record_episode(TabletopEnv(skill=skill, split=split, segmentation=False), Expert(), plan.episode_seed(1, 0))
+    np.testing.assert_array_equal(rec.rgb[3], ep.rgb(3))
+    np.testing.assert_array_equal(rec.action, ep.array("action"))
+
+
+def test_windows_pad_at_episode_start(small):
+    ds = Dataset(small[0])
+    w = ds.window(0, 0, history=6)
+    assert w["rgb"].shape == (6, 128, 128, 3) and w["pad"].tolist() == [True] * 5 + [False]
+    assert all(np.array_equal(w["rgb"][k], w["rgb"][5]) for k in range(5))
+    w = ds.window(0, 2, history=6)
+    assert w["pad"].tolist() == [True, True, True, False, False, False]
+    np.testing.assert_array_equal(w["action"][-1], ds.episode(0).array("action")[2])
+    last = ds.episode(0).steps - 1
+    assert not ds.window(0, last, history=6)["pad"].any()
+    with pytest.raises(IndexError):
+        ds.episode(0).rgb(last + 1)
+
+
+def test_resume_after_crash_continues_without_duplicates(tmp_path):
+    root = tmp_path / "r"
+    plan = make_plan(["pick"], "train", None, seed=1)
+    collect(root, plan, 2, progress=False)
+    first = episode_path(root, 0).read_bytes()
+    stale = episode_path(root, 2).with_suffix(".tmp999")
+    stale.write_bytes(b"half an episode")  # a writer killed mid-episode
+    episode_path(root, 1).unlink()  # and one episode that never finished
+    st = collect(root, plan, 3, progress=False)
+    assert st["slots"] == 2 and not stale.exists()
+    assert episode_path(root, 0).read_bytes() == first  # untouched
+    assert len(Dataset(root)) == 3 and check(root) == []
+
+
+def test_resume_with_another_plan_is_refused(tmp_path):
+    root = tmp_path / "r"
+    collect(root, make_plan(["pick"], "train", None, seed=1), 1, progress=False)
+    with pytest.raises(DatasetError, match="different plan"):
+        collect(root, make_plan(["pick"], "train", None, seed=2), 1, progress=False)
+
+
+def test_kill_minus_nine_midway_leaves_a_valid_dataset(tmp_path):
+    root = tmp_path / "k"
+    cmd = [sys.executable, "-m", "openmoo.cli", "collect", "--out", str(root), "--skills", "pick", "--episodes", "40", "--seed", "5"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    deadline = time.time() + 120
+    while time.time() < deadline and len(list((root / "episodes").glob("*.zip"))) < 2:
+        time.sleep(0.05)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    n = len(list((root / "episodes").glob("*.zip")))
+    assert 2 <= n < 40
+    Dataset(root)  # every finished file is complete
+    assert main(["collect", "--out", str(root), "--skills", "pick", "--episodes", str(n + 1), "--seed", "5"]) == 0
+    assert len(Dataset(root)) == n + 1 and check(root) == []
+
+
+def test_corrupt_files_are_named(tmp_path, small):
+    import shutil
+
+    root = tmp_path / "c"
+    shutil.copytree(small[0], root)
+    bad = episode_path(root, 1)
+    data = bad.read_bytes()
+    bad.write_bytes(data[: len(data) // 2])  # truncated
+    with pytest.raises(DatasetError, match="000001.zip"):
+        Dataset(root)
+    probs = check(root)
+    assert len(probs) == 1 and "000001.zip" in probs[0]
+    bad.write_bytes(data)
+    # flip bytes inside a stored frame: the directory is fine, the CRC is not
+    info = zipfile.ZipFile(bad).getinfo("rgb/0002.png")
+    raw = bytearray(data)
+    off = info.header_offset + 30 + len(info.filename) + 40
+    raw[off : off + 8] = b"\x00" * 8
+    bad.write_bytes(bytes(raw))
+    assert any("000001.zip" in p and "corrupt" in p for p in check(root))
+    hdr = json.loads((root / "dataset.json").read_text())
+    hdr["format_version"] = 99
+    (root / "dataset.json").write_text(json.dumps(hdr))
+    with pytest.raises(DatasetError, match="format version 99"):
+        Dataset(root)
+
+
+def test_paper_mix_shape():
+    plan = make_plan(None, "train", "paper", seed=0)
+    slots = [plan.slot(k) for k in range(3000)]
+    diverse = sum(s == ("pick", "diverse") for s in slots) / len(slots)
+    assert abs(diverse - 13239 / 59051) < 0.03
+    assert {s for s, sp in slots if sp == "core"} == {"pick", "move_near", "knock_over", "place_upright", "place_into"}
+    assert all(sp == "core" for s, sp in slots if s != "pick")
+
+
+def test_cli_stats_show_check(small, tmp_path, capsys):
+    root = str(small[0])
+    assert main(["dataset", "stats", root, "--plot", str(tmp_path / "s.png"), "--json"]) == 0
+    st = json.loads(capsys.readouterr().out)
+    assert st["episodes"] == 3 and sum(st["per_skill"].values()) == 3 and (tmp_path / "s.png").stat().st_size > 1000
+    assert main(["dataset", "show", root, "--episode", "2", "--out", str(tmp_path / "e.gif")]) == 0
+    assert (tmp_path / "e.gif").stat().st_size > 1000
+    assert main(["dataset", "show", root, "--episode", "9"]) == 2
+    assert main(["dataset", "check", root]) == 0
