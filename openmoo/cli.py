@@ -124,6 +124,21 @@ def _bench_dataset(args) -> int:
     return 0
 
 
+def _train(args) -> int:
+    from openmoo.train import train
+
+    print(f"checkpoint: {train(args)}")
+    return 0
+
+
+def _bench_policy(args) -> int:
+    from openmoo.policy.bench import bench_preset, format_report
+
+    rows = [bench_preset(p, k) for p in args.presets.split(",") for k in args.kinds.split(",")]
+    print(json.dumps(rows, indent=1) if args.json else format_report(rows))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="moo", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = p.add_subparsers(dest="command", required=True)
@@ -177,6 +192,18 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--plot", help="chart path for stats (default DIR/stats.png)")
     d.add_argument("--json", action="store_true")
     d.set_defaults(fn=_dataset)
+
+    from openmoo.train import add_arguments
+
+    t = sub.add_parser("train", help="behaviour cloning of a MOO / RT-1 / VIMA-like policy (torchrun for DDP)")
+    add_arguments(t)
+    t.set_defaults(fn=_train)
+
+    bp = sub.add_parser("bench-policy", help="parameters, FLOPs, latency per control step, training samples/s")
+    bp.add_argument("--presets", default="moo-cpu,moo-2m,moo-10m,moo-111m")
+    bp.add_argument("--kinds", default="moo", help="comma-separated: moo,rt1,vima_like")
+    bp.add_argument("--json", action="store_true")
+    bp.set_defaults(fn=_bench_policy)
 
     bd = sub.add_parser("bench-dataset", help="collection speed (1 and 2 workers), bytes/episode, reader windows/s")
     bd.add_argument("--episodes", type=int, default=40)

@@ -1,0 +1,91 @@
+"""Policies: MOO and its RT-1 and VIMA-like baselines, one interface, presets as data.
+
+    from openmoo.policy import make_policy, save_policy, load_policy
+    policy = make_policy("moo-cpu")                     # or a PolicyConfig
+    policy.reset("pick purple eggplant", mask)          # mask: (128, 128) float from openmoo.mask
+    action, terminate = policy.act(obs)                 # one control step
+    loss = policy(batch)["loss"]                        # behaviour cloning (see openmoo.policy.base)
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+
+from openmoo.policy.base import CHECKPOINT_VERSION, PolicyConfig, TokenPolicy
+from openmoo.policy.blocks import TransformerSpec
+from openmoo.policy.moo import MOOPolicy
+from openmoo.policy.rt1 import RT1Policy
+from openmoo.policy.vima_like import VIMALikePolicy
+
+POLICY_CLASSES: dict[str, type[TokenPolicy]] = {"moo": MOOPolicy, "rt1": RT1Policy, "vima_like": VIMALikePolicy}
+
+# The paper's three sizes (2.37M / 10.2M / 111M parameters) and a small default for 2 CPU cores.
+PRESETS: dict[str, PolicyConfig] = {
+    "moo-cpu": PolicyConfig(),
+    # for tests and smoke runs only: trains in seconds, learns little
+    "moo-tiny": PolicyConfig(image_size=128, width=0.25, depth=0.2, stages=3, vision_channels=32, tokens=4,
+                             transformer=TransformerSpec(width=32, layers=1, heads=2)),
+    "moo-2m": PolicyConfig(width=0.5, depth=0.5, stages=7, vision_channels=192, transformer=TransformerSpec(width=160, layers=3, heads=4)),
+    "moo-10m": PolicyConfig(width=1.0, depth=1.0, stages=7, vision_channels=512, transformer=TransformerSpec(width=256, layers=6, heads=8)),
+    "moo-111m": PolicyConfig(width=1.6, depth=2.2, stages=7, vision_channels=1024, transformer=TransformerSpec(width=768, layers=11, heads=12)),
+}
+
+
+class CheckpointError(ValueError):
+    pass
+
+
+def preset(name: str, kind: str | None = None, **overrides) -> PolicyConfig:
+    """A preset config, optionally for another policy kind (rt1, vima_like) of the same size."""
+    try:
+        cfg = PRESETS[name]
+    except KeyError:
+        raise ValueError(f"unknown policy preset {name!r}; valid: {', '.join(PRESETS)}") from None
+    return dataclasses.replace(cfg, **({"kind": kind} if kind else {}), **overrides)
+
+
+def make_policy(config: PolicyConfig | str, kind: str | None = None) -> TokenPolicy:
+    cfg = preset(config, kind) if isinstance(config, str) else config
+    return POLICY_CLASSES[cfg.kind](cfg)
+
+
+def save_policy(policy: TokenPolicy, folder: str | Path, extra: dict | None = None) -> Path:
+    """safetensors weights + config.json (format version, architecture, and whatever ``extra`` says)."""
+    from safetensors.torch import save_file
+
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    state = {k: v.detach().cpu().contiguous() for k, v in policy.state_dict().items()}
+    save_file(state, str(folder / "model.safetensors"))
+    meta = {"format_version": CHECKPOINT_VERSION, "config": policy.config.to_dict(), **(extra or {})}
+    (folder / "config.json").write_text(json.dumps(meta, indent=1))
+    return folder
+
+
+def load_policy(folder: str | Path, device: str = "cpu") -> TokenPolicy:
+    from safetensors.torch import load_file
+
+    folder = Path(folder)
+    cfg_path, w_path = folder / "config.json", folder / "model.safetensors"
+    missing = [p.name for p in (cfg_path, w_path) if not p.exists()]
+    if missing:
+        raise CheckpointError(f"{folder}: not a policy checkpoint (missing {', '.join(missing)})")
+    meta = json.loads(cfg_path.read_text())
+    if meta.get("format_version") != CHECKPOINT_VERSION:
+        raise CheckpointError(f"{cfg_path}: checkpoint format version {meta.get('format_version')}, this openmoo reads {CHECKPOINT_VERSION}")
+    try:
+        cfg = PolicyConfig(**meta["config"])
+    except TypeError as e:
+        raise CheckpointError(f"{cfg_path}: config does not match this openmoo's PolicyConfig ({e})") from None
+    policy = make_policy(cfg)
+    state = load_file(str(w_path))
+    try:
+        policy.load_state_dict(state)
+    except RuntimeError as e:
+        raise CheckpointError(f"{folder}: weights do not match the config ({str(e).splitlines()[0]} ...)") from None
+    return policy.to(device).eval()
+
+
+__all__ = ["CheckpointError", "POLICY_CLASSES", "PRESETS", "PolicyConfig", "TokenPolicy", "load_policy", "make_policy", "preset", "save_policy"]

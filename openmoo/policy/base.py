@@ -1,0 +1,201 @@
+"""The shared policy machinery: config, frame encoding, the behaviour-cloning loss, and inference
+with a per-frame token cache. MOO, RT-1 and VIMA-like differ only in what they feed it.
+
+Paper symbol -> name here
+    o_t     obs["rgb"] at step t (uint8 H x W x 3), a history of ``history`` frames
+    l       the language embedding: of the verb template (MOO, VIMA-like) or the full instruction (RT-1)
+    mask    the object mask from the detector (H x W float: 1.0 first object, 0.5 second)
+    a_t     7 action dims x 256 bins + a terminate token
+
+Batch for ``forward`` (training), B windows of T frames:
+    rgb (B, T, H, W, 3) uint8, mask (B, H, W) float, lang (B, 384), proprio (B, T, 8),
+    action (B, T, 7) int64 tokens, terminate (B, T) int64, valid (B, T) bool (False = padding)
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from openmoo.instruction import Instruction, parse
+from openmoo.policy.blocks import ActionHead, FiLMEfficientNet, FrameTransformer, TokenLearner, TransformerSpec, coord_channels
+from openmoo.policy.tokenizer import ACTION_DIMS, BINS, ActionTokenizer
+from openmoo.text import DIM as LANG_DIM
+
+CHECKPOINT_VERSION = 1
+
+
+@dataclass
+class PolicyConfig:
+    """Everything that defines a policy's architecture; saved beside its weights."""
+
+    kind: str = "moo"  # moo | rt1 | vima_like
+    image_size: int = 128
+    history: int = 6
+    width: float = 0.5  # EfficientNet width multiplier
+    depth: float = 0.34  # EfficientNet depth multiplier
+    stages: int = 6  # how many of EfficientNet's 7 stages
+    max_stride: int = 16
+    vision_channels: int = 128
+    tokens: int = 8  # TokenLearner tokens per frame
+    transformer: TransformerSpec = field(default_factory=lambda: TransformerSpec(width=128, layers=2, heads=4))
+    use_proprio: bool = True  # a proprioception token per frame (not in RT-1; helps precise grasps)
+    mask_dilation: int = 5  # the mask's dots are max-pooled to this size before the first conv
+    prompt_tokens: int = 4  # VIMA-like: tokens the mask prompt is pooled into
+    bins: int = BINS
+    version: int = CHECKPOINT_VERSION
+
+    def __post_init__(self) -> None:
+        if isinstance(self.transformer, dict):
+            self.transformer = TransformerSpec(**self.transformer)
+        if self.kind not in ("moo", "rt1", "vima_like"):
+            raise ValueError(f"unknown policy kind {self.kind!r}; valid: moo, rt1, vima_like")
+        if self.image_size % 16 or self.image_size < 32:
+            raise ValueError(f"image_size must be a multiple of 16 and >= 32, got {self.image_size}")
+        if self.history < 1 or self.tokens < 1 or not 1 <= self.stages <= 7:
+            raise ValueError("history and tokens must be >= 1, stages in 1..7")
+        if self.transformer.width % self.transformer.heads:
+            raise ValueError("transformer width must be divisible by heads")
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+class TokenPolicy(nn.Module):
+    """Image history (+ mask) + language -> discretised actions. Subclasses set what goes in."""
+
+    uses_mask: bool = True  # the policy reads an object mask
+    mask_in_image = True  # MOO: the mask is a 4th input channel of every frame
+    cross_attention = False  # VIMA-like: state tokens cross-attend to prompt tokens
+
+    def __init__(self, config: PolicyConfig):
+        super().__init__()
+        self.config = c = config
+        d = c.transformer.width
+        in_ch = 3 + 2 + (1 if self.uses_mask and self.mask_in_image else 0)
+        self.encoder = FiLMEfficientNet(in_ch, LANG_DIM, c.width, c.depth, c.vision_channels, c.stages, c.max_stride)
+        self.token_learner = TokenLearner(c.vision_channels, c.tokens)
+        self.proj = nn.Linear(c.vision_channels, d)
+        self.proprio = nn.Linear(8, d) if c.use_proprio else None
+        self.frame_tokens = c.tokens + (1 if c.use_proprio else 0)
+        self.transformer = FrameTransformer(c.transformer, c.history, self.frame_tokens, cross_attention=self.cross_attention)
+        self.head = ActionHead(d, ACTION_DIMS, c.bins)
+        self.tokenizer = ActionTokenizer(bins=c.bins)
+        self.register_buffer("rgb_mean", torch.tensor([0.485, 0.456, 0.406]).view(1, 3, 1, 1), persistent=False)
+        self.register_buffer("rgb_std", torch.tensor([0.229, 0.224, 0.225]).view(1, 3, 1, 1), persistent=False)
+        self._cache: deque = deque(maxlen=c.history)
+        self._episode: dict | None = None
+
+    # ---------------------------------------------------------------- what the policy is told
+    def language_text(self, instruction: Instruction) -> str:
+        raise NotImplementedError
+
+    def memory(self, mask: torch.Tensor | None, lang: torch.Tensor) -> torch.Tensor | None:
+        """Tokens to cross-attend to (VIMA-like prompt); None for MOO and RT-1."""
+        return None
+
+    # ---------------------------------------------------------------- encoding
+    def _image_input(self, rgb: torch.Tensor, mask: torch.Tensor | None) -> torch.Tensor:
+        """rgb (N, H, W, 3) uint8, mask (N, H, W) float -> (N, C_in, H, W) float."""
+        n, h, w, _ = rgb.shape
+        s = self.config.image_size
+        if (h, w) != (s, s):
+            raise ValueError(f"images must be {s}x{s} (this policy's image_size), got {h}x{w}")
+        x = (rgb.permute(0, 3, 1, 2).float() / 255.0 - self.rgb_mean) / self.rgb_std
+        parts = [x, coord_channels(n, h, w, x.device, x.dtype)]
+        if self.uses_mask and self.mask_in_image:
+            if mask is None:
+                raise ValueError(f"a {self.config.kind} policy needs an object mask")
+            parts.append(self.dilate(mask)[:, None])
+        return torch.cat(parts, 1)
+
+    def dilate(self, mask: torch.Tensor) -> torch.Tensor:
+        k = self.config.mask_dilation
+        return F.max_pool2d(mask[:, None], k, 1, k // 2)[:, 0] if k > 1 else mask
+
+    def encode(self, rgb: torch.Tensor, mask: torch.Tensor | None, lang: torch.Tensor, proprio: torch.Tensor | None) -> torch.Tensor:
+        """One token set per frame: (N, H, W, 3) -> (N, S', D). N frames, each with its mask and lang row."""
+        feats = self.encoder(self._image_input(rgb, mask), lang)
+        tok = self.proj(self.token_learner(feats))
+        if self.proprio is not None:
+            tok = torch.cat([tok, self.proprio(proprio)[:, None]], 1)
+        return tok
+
+    def logits(self, tokens: torch.Tensor, memory: torch.Tensor | None) -> tuple[torch.Tensor, torch.Tensor]:
+        return self.head(self.transformer(tokens, memory))
+
+    # ---------------------------------------------------------------- training
+    def forward(self, batch: dict) -> dict:
+        rgb = batch["rgb"]
+        b, t = rgb.shape[:2]
+        mask = batch.get("mask")
+        lang = batch["lang"]
+        frames_mask = mask.repeat_interleave(t, 0) if mask is not None else None
+        # each frame of the window is encoded once, batched over time
+        tok = self.encode(rgb.flatten(0, 1), frames_mask, lang.repeat_interleave(t, 0), batch["proprio"].flatten(0, 1))
+        a_logits, t_logits = self.logits(tok.reshape(b, t, *tok.shape[1:]), self.memory(mask, lang))
+        valid = batch["valid"].float()
+        n = valid.sum().clamp(min=1)
+        a_loss = F.cross_entropy(a_logits.flatten(0, 2), batch["action"].flatten(), reduction="none").view(b, t, -1).mean(-1)
+        t_loss = F.cross_entropy(t_logits.flatten(0, 1), batch["terminate"].flatten(), reduction="none").view(b, t)
+        loss = ((a_loss + t_loss) * valid).sum() / n
+        acc = ((a_logits.argmax(-1) == batch["action"]).float().mean(-1) * valid).sum() / n
+        return {"loss": loss, "action_loss": (a_loss * valid).sum() / n, "terminate_loss": (t_loss * valid).sum() / n, "token_accuracy": acc}
+
+    # ---------------------------------------------------------------- inference
+    @torch.no_grad()
+    def reset(self, instruction: Instruction | str, mask: np.ndarray | None = None, lang: np.ndarray | None = None) -> None:
+        """Start an episode. ``lang`` (384,) may be given to skip the text encoder (cached embeddings)."""
+        ins = parse(instruction) if isinstance(instruction, str) else instruction
+        if self.uses_mask and mask is None:
+            raise ValueError(f"a {self.config.kind} policy needs an object mask: call reset(instruction, mask)")
+        if not self.uses_mask and mask is not None:
+            raise ValueError(f"a {self.config.kind} policy takes no mask (it reads the full instruction)")
+        if lang is None:
+            from openmoo.text import TextEncoder
+
+            lang = TextEncoder.shared().embed([self.language_text(ins)])[0]
+        dev = next(self.parameters()).device
+        m = None
+        if mask is not None:
+            s = self.config.image_size
+            if mask.shape != (s, s):
+                raise ValueError(f"mask must be {s}x{s}, got {mask.shape}")
+            m = torch.as_tensor(mask, dtype=torch.float32, device=dev)[None]
+        l_t = torch.as_tensor(lang, dtype=torch.float32, device=dev)[None]
+        self._episode = {"mask": m, "lang": l_t, "memory": self.memory(m, l_t)}
+        self._cache.clear()
+
+    @torch.no_grad()
+    def act(self, obs: dict) -> tuple[np.ndarray, bool]:
+        """One control step: encode only the new frame, reuse the cached tokens of the others."""
+        if self._episode is None:
+            raise RuntimeError("call reset(instruction, mask) before act()")
+        self._cache.append(self._encode_obs(obs))
+        return self._decide(list(self._cache))
+
+    @torch.no_grad()
+    def act_uncached(self, history: list[dict]) -> tuple[np.ndarray, bool]:
+        """The same decision re-encoding every frame of ``history`` (for testing the cache)."""
+        return self._decide([self._encode_obs(o) for o in history[-self.config.history :]])
+
+    def _encode_obs(self, obs: dict) -> torch.Tensor:
+        dev = next(self.parameters()).device
+        rgb = torch.as_tensor(np.ascontiguousarray(obs["rgb"]), device=dev)[None]
+        proprio = torch.as_tensor(obs["proprio"], dtype=torch.float32, device=dev)[None]
+        ep = self._episode
+        return self.encode(rgb, ep["mask"], ep["lang"], proprio)[0]
+
+    def _decide(self, frames: list[torch.Tensor]) -> tuple[np.ndarray, bool]:
+        frames = [frames[0]] * (self.config.history - len(frames)) + frames  # pad like training windows
+        a_logits, t_logits = self.logits(torch.stack(frames)[None], self._episode["memory"])
+        tokens = a_logits[0, -1].argmax(-1).cpu().numpy()
+        return self.tokenizer.decode(tokens), bool(t_logits[0, -1].argmax().item())
+
+    def num_parameters(self) -> int:
+        return sum(p.numel() for p in self.parameters())

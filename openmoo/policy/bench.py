@@ -1,0 +1,97 @@
+"""`moo bench-policy`: parameters, FLOPs and latency per control step (with and without the frame
+cache), and training samples/s, for each preset.
+
+    moo bench-policy --presets moo-cpu,moo-2m,moo-10m,moo-111m
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import torch
+from torch.utils.flop_counter import FlopCounterMode
+
+from openmoo.policy import make_policy, preset
+
+
+def _obs(s: int, rng) -> dict:
+    return {"rgb": rng.integers(0, 256, (s, s, 3), dtype=np.uint8), "proprio": rng.normal(size=8).astype(np.float32)}
+
+
+def _time(fn, min_time: float = 1.0, min_runs: int = 3) -> float:
+    fn()  # warm-up
+    runs, t0 = 0, time.perf_counter()
+    while runs < min_runs or time.perf_counter() - t0 < min_time:
+        fn()
+        runs += 1
+    return (time.perf_counter() - t0) / runs
+
+
+def bench_preset(name: str, kind: str = "moo", train_batch: int = 8, train_steps: int = 3) -> dict:
+    cfg = preset(name, kind)
+    p = make_policy(cfg).eval()
+    s, h = cfg.image_size, cfg.history
+    rng = np.random.default_rng(0)
+    mask = np.zeros((s, s), np.float32)
+    mask[s // 2, s // 3] = 1.0
+    lang = rng.normal(size=384).astype(np.float32)
+    p.reset("pick red soda can", mask if p.uses_mask else None, lang=lang)
+    history = [_obs(s, rng) for _ in range(h)]
+    for o in history:
+        p.act(o)
+    with FlopCounterMode(display=False) as fc:
+        p.act(history[-1])
+    flops_cached = fc.get_total_flops()
+    with FlopCounterMode(display=False) as fc:
+        p.act_uncached(history)
+    flops_uncached = fc.get_total_flops()
+    cached = _time(lambda: p.act(history[-1]))
+    uncached = _time(lambda: p.act_uncached(history))
+    # training throughput (windows of `history` frames)
+    p.train()
+    opt = torch.optim.AdamW(p.parameters(), 1e-4)
+    b = {
+        "rgb": torch.randint(0, 256, (train_batch, h, s, s, 3), dtype=torch.uint8),
+        "mask": torch.from_numpy(np.repeat(mask[None], train_batch, 0)),
+        "lang": torch.randn(train_batch, 384),
+        "proprio": torch.randn(train_batch, h, 8),
+        "action": torch.randint(0, 256, (train_batch, h, 7)),
+        "terminate": torch.zeros(train_batch, h, dtype=torch.long),
+        "valid": torch.ones(train_batch, h, dtype=torch.bool),
+    }
+    if not p.uses_mask:
+        b.pop("mask")
+
+    def step():
+        loss = p(b)["loss"]
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+
+    t_step = _time(step, min_time=2.0, min_runs=train_steps)
+    return {
+        "preset": name,
+        "kind": kind,
+        "parameters": p.num_parameters(),
+        "gflops_per_step_cached": flops_cached / 1e9,
+        "gflops_per_step_uncached": flops_uncached / 1e9,
+        "latency_ms_cached": cached * 1e3,
+        "latency_ms_uncached": uncached * 1e3,
+        "control_hz_cached": 1 / cached,
+        "train_samples_per_s": train_batch / t_step,
+        "threads": torch.get_num_threads(),
+    }
+
+
+def format_report(rows: list[dict]) -> str:
+    lines = [
+        "| preset | kind | params | GFLOPs/step (cached / all frames) | latency ms (cached / all frames) | control Hz (cached) | train samples/s |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        lines.append(
+            f"| {r['preset']} | {r['kind']} | {r['parameters'] / 1e6:.2f}M | {r['gflops_per_step_cached']:.3f} / {r['gflops_per_step_uncached']:.3f} | "
+            f"{r['latency_ms_cached']:.1f} / {r['latency_ms_uncached']:.1f} | {r['control_hz_cached']:.0f} | {r['train_samples_per_s']:.1f} |"
+        )
+    return "\n".join(lines)

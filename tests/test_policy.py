@@ -1,0 +1,215 @@
+import dataclasses
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from openmoo.policy import CheckpointError, PolicyConfig, load_policy, make_policy, preset, save_policy
+from openmoo.policy.blocks import TransformerSpec
+from openmoo.policy.tokenizer import ActionTokenizer
+
+KINDS = ["moo", "rt1", "vima_like"]
+LANG = np.random.default_rng(0).normal(size=384).astype(np.float32)
+
+
+def tiny(kind="moo", image=32, history=3, **kw):
+    return PolicyConfig(kind=kind, image_size=image, history=history, width=0.25, depth=0.2, stages=3, vision_channels=32,
+                        tokens=4, transformer=TransformerSpec(width=32, layers=1, heads=2), **kw)
+
+
+def batch(cfg, b=2, seed=0):
+    g = torch.Generator().manual_seed(seed)
+    t, s = cfg.history, cfg.image_size
+    mask = torch.zeros(b, s, s)
+    mask[:, s // 3, s // 2] = 1.0
+    return {
+        "rgb": torch.randint(0, 256, (b, t, s, s, 3), generator=g, dtype=torch.uint8),
+        "mask": mask,
+        "lang": torch.randn(b, 384, generator=g),
+        "proprio": torch.randn(b, t, 8, generator=g),
+        "action": torch.randint(0, 256, (b, t, 7), generator=g),
+        "terminate": torch.randint(0, 2, (b, t), generator=g),
+        "valid": torch.ones(b, t, dtype=torch.bool),
+    }
+
+
+def test_tokenizer_round_trip_is_exact():
+    tok = ActionTokenizer()
+    tokens = np.random.default_rng(0).integers(0, 256, (1000, 7))
+    np.testing.assert_array_equal(tok.encode(tok.decode(tokens)), tokens)
+    a = np.random.default_rng(1).uniform(tok.low, tok.high, (1000, 7))
+    assert np.all(np.abs(tok.decode(tok.encode(a)) - a) <= tok.step / 2 + 1e-7)
+    np.testing.assert_array_equal(tok.decode(tok.encode(tok.low)), tok.low.astype(np.float32))
+    np.testing.assert_array_equal(tok.encode([0, 0, 0, 0, 0, 0, 1.0])[-1], 255)
+    with pytest.raises(ValueError):
+        tok.decode(np.full(7, 256))
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_shapes_and_loss_for_every_policy(kind):
+    cfg = tiny(kind)
+    p = make_policy(cfg)
+    b = batch(cfg)
+    if not p.uses_mask:
+        b.pop("mask")
+    out = p(b)
+    assert out["loss"].ndim == 0 and torch.isfinite(out["loss"])
+    out["loss"].backward()
+    assert all(q.grad is not None for q in p.head.parameters())
+    tok = p.encode(b["rgb"][:, 0], b.get("mask"), b["lang"], b["proprio"][:, 0])
+    assert tok.shape == (2, cfg.tokens + 1, 32)
+    a_logits, t_logits = p.logits(tok[:, None].expand(2, cfg.history, -1, -1), p.memory(b.get("mask"), b["lang"]))
+    assert a_logits.shape == (2, cfg.history, 7, 256) and t_logits.shape == (2, cfg.history, 2)
+
+
+@pytest.mark.parametrize("name,target", [("moo-2m", 2.37e6), ("moo-10m", 10.2e6), ("moo-111m", 111e6)])
+def test_preset_sizes_match_the_paper(name, target):
+    n = make_policy(name).num_parameters()
+    assert abs(n - target) / target < 0.10, f"{name}: {n / 1e6:.2f}M"
+
+
+def test_presets_are_data_for_every_kind():
+    for kind in KINDS:
+        assert preset("moo-cpu", kind).kind == kind
+    with pytest.raises(ValueError, match="valid"):
+        preset("moo-huge")
+    with pytest.raises(ValueError, match="unknown policy kind"):
+        PolicyConfig(kind="act")
+
+
+def _episode(cfg, steps=5, seed=0):
+    rng = np.random.default_rng(seed)
+    return [{"rgb": rng.integers(0, 256, (cfg.image_size, cfg.image_size, 3), dtype=np.uint8),
+             "proprio": rng.normal(size=8).astype(np.float32)} for _ in range(steps)]
+
+
+def _mask(cfg, r, c):
+    m = np.zeros((cfg.image_size, cfg.image_size), np.float32)
+    m[r, c] = 1.0
+    return m
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_cached_and_uncached_inference_agree(kind):
+    cfg = tiny(kind)
+    p = make_policy(cfg).eval()
+    m = _mask(cfg, 10, 20) if p.uses_mask else None
+    p.reset("pick red soda can", m, lang=LANG)
+    obs = _episode(cfg, 5)
+    for k, o in enumerate(obs):
+        a, term = p.act(o)
+        b, term2 = p.act_uncached(obs[: k + 1])
+        np.testing.assert_array_equal(a, b)
+        assert term == term2 and a.shape == (7,)
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_save_load_gives_identical_outputs(kind, tmp_path):
+    cfg = tiny(kind)
+    p = make_policy(cfg).eval()
+    save_policy(p, tmp_path / "ck", {"command": "test"})
+    q = load_policy(tmp_path / "ck")
+    b = batch(cfg)
+    if not p.uses_mask:
+        b.pop("mask")
+    with torch.no_grad():
+        assert torch.equal(p(b)["loss"], q(b)["loss"])
+    assert json.loads((tmp_path / "ck" / "config.json").read_text())["command"] == "test"
+
+
+def test_bad_checkpoints_are_clear_errors(tmp_path):
+    p = make_policy(tiny())
+    save_policy(p, tmp_path / "ck")
+    meta = json.loads((tmp_path / "ck" / "config.json").read_text())
+    bad = dict(meta, format_version=99)
+    (tmp_path / "ck" / "config.json").write_text(json.dumps(bad))
+    with pytest.raises(CheckpointError, match="format version 99"):
+        load_policy(tmp_path / "ck")
+    meta["config"]["vision_channels"] = 64  # config no longer matches the weights
+    (tmp_path / "ck" / "config.json").write_text(json.dumps(meta))
+    with pytest.raises(CheckpointError, match="do not match"):
+        load_policy(tmp_path / "ck")
+    with pytest.raises(CheckpointError, match="missing"):
+        load_policy(tmp_path / "nothing")
+
+
+def test_bad_inputs_are_clear_errors():
+    cfg = tiny("moo")
+    p = make_policy(cfg).eval()
+    with pytest.raises(ValueError, match="needs an object mask"):
+        p.reset("pick red soda can", None, lang=LANG)
+    with pytest.raises(RuntimeError, match="reset"):
+        make_policy(cfg).act(_episode(cfg, 1)[0])
+    p.reset("pick red soda can", _mask(cfg, 3, 3), lang=LANG)
+    with pytest.raises(ValueError, match="must be 32x32"):
+        p.act({"rgb": np.zeros((64, 64, 3), np.uint8), "proprio": np.zeros(8, np.float32)})
+    with pytest.raises(ValueError, match="takes no mask"):
+        make_policy(tiny("rt1")).reset("pick red soda can", _mask(cfg, 3, 3), lang=LANG)
+
+
+def test_changing_the_mask_changes_the_moo_output():
+    cfg = tiny("moo")
+    p = make_policy(cfg).eval()
+    torch.manual_seed(0)
+    for prm in p.encoder.films.parameters():  # FiLM starts as identity; give it some effect
+        torch.nn.init.normal_(prm, std=0.1)
+    obs = _episode(cfg, 1)[0]
+    outs = []
+    for r, c in ((4, 4), (28, 28)):
+        p.reset("pick red soda can", _mask(cfg, r, c), lang=LANG)
+        p._cache.clear()
+        tok = p._encode_obs(obs)
+        outs.append(p.logits(tok[None, None].expand(1, cfg.history, -1, -1), None)[0])
+    assert not torch.allclose(outs[0], outs[1])
+
+
+def _two_identical_objects(n, s, rng):
+    """Two identical white squares; only the mask says which is the target. Label: move towards it."""
+    rgb = np.zeros((n, 1, s, s, 3), np.uint8)
+    mask = np.zeros((n, s, s), np.float32)
+    left = rng.random(n) < 0.5
+    for i in range(n):
+        r1, r2 = rng.integers(4, s - 8, 2)
+        c1, c2 = rng.integers(2, s // 2 - 6), rng.integers(s // 2 + 2, s - 6)
+        rgb[i, 0, r1 : r1 + 5, c1 : c1 + 5] = 255
+        rgb[i, 0, r2 : r2 + 5, c2 : c2 + 5] = 255
+        r, c = (r1, c1) if left[i] else (r2, c2)
+        mask[i, r + 2, c + 2] = 1.0
+    action = np.full((n, 1, 7), 128)
+    action[:, 0, 0] = np.where(left, 0, 255)  # dx: left or right
+    return rgb, mask, action, left
+
+
+def _train_mask_task(zero_mask: bool, steps=300, seed=0):
+    torch.manual_seed(seed)
+    rng = np.random.default_rng(seed)
+    cfg = dataclasses.replace(tiny("moo", image=32, history=1), use_proprio=False, mask_dilation=7)
+    p = make_policy(cfg)
+    opt = torch.optim.Adam(p.parameters(), 2e-3)
+    lang = torch.zeros(32, 384)
+    for _ in range(steps):
+        rgb, mask, action, _ = _two_identical_objects(32, 32, rng)
+        m = torch.zeros(32, 32, 32) if zero_mask else torch.from_numpy(mask)
+        b = {"rgb": torch.from_numpy(rgb), "mask": m, "lang": lang, "proprio": torch.zeros(32, 1, 8),
+             "action": torch.from_numpy(action), "terminate": torch.zeros(32, 1, dtype=torch.long), "valid": torch.ones(32, 1, dtype=torch.bool)}
+        loss = p(b)["loss"]
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    p.eval()
+    rgb, mask, action, left = _two_identical_objects(400, 32, rng)
+    m = torch.zeros(400, 32, 32) if zero_mask else torch.from_numpy(mask)
+    with torch.no_grad():
+        tok = p.encode(torch.from_numpy(rgb[:, 0]), m, torch.zeros(400, 384), None)
+        a_logits, _ = p.logits(tok[:, None], None)
+    pred_left = a_logits[:, 0, 0, 0] > a_logits[:, 0, 0, 255]
+    return float((pred_left.numpy() == left).mean())
+
+
+def test_moo_uses_its_mask_and_without_it_stays_at_chance():
+    """Only the mask tells the two identical objects apart: MOO learns it, a zeroed mask cannot."""
+    with_mask = _train_mask_task(zero_mask=False)
+    without = _train_mask_task(zero_mask=True)
+    assert with_mask > 0.9, with_mask
+    assert 0.4 < without < 0.6, without
