@@ -34,6 +34,7 @@ from openmoo.catalog import SPLITS, Catalog, check_choice, load_catalog
 from openmoo.instruction import make as make_instruction
 from openmoo.sim.geometry import quat_mul, rotvec_to_quat, slerp
 from openmoo.sim.layout import choose_objects, place_objects
+from openmoo.sim.render import FrameRenderer
 from openmoo.sim.scene import FINGER_OPEN, TIMESTEP, PlacedObject, build_mjcf
 from openmoo.sim.skills import Start, get_skill
 from openmoo.sim.variants import get_variant
@@ -49,7 +50,6 @@ TCP_HI = np.array([0.4, 0.34, 0.45])
 SIM_VERSION = "1"
 MIN_VISIBLE_PX = 20  # at 128 x 128: each instruction object shows at least this many pixels at reset
 MAX_LAYOUTS = 10
-_GEOM = int(mujoco.mjtObj.mjOBJ_GEOM)
 QUALITY = {"fast": dict(shadows=False, samples=0, shadowsize=64), "video": dict(shadows=True, samples=4, shadowsize=1024)}
 
 
@@ -149,8 +149,7 @@ class TabletopEnv(gym.Env):
         mujoco.mj_forward(self.model, self.data)
         for _ in range(150):  # let the objects settle onto the table (0.3 s)
             mujoco.mj_step(self.model, self.data)
-        # One renderer for RGB and segmentation: switching between two GL contexts costs more than the renders.
-        self._renderer = mujoco.Renderer(self.model, self.image_size, self.image_size)
+        self._renderer = FrameRenderer(self.model, self.image_size)
 
     # ------------------------------------------------------------------ control
     def step(self, action):
@@ -230,24 +229,14 @@ class TabletopEnv(gym.Env):
         return np.concatenate([w.tcp_pos, q, [w.gripper_gap]]).astype(np.float32)
 
     def render_rgb(self) -> np.ndarray:
-        r = self._renderer
-        r.update_scene(self.data, "head")
-        r.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = QUALITY[self.quality]["shadows"]
-        return r.render()
+        return self._renderer.rgb(self.data, "head", shadows=QUALITY[self.quality]["shadows"])
 
     def render_seg(self) -> np.ndarray:
         """Object index per pixel (see info["objects"]), -1 for table, robot and background."""
-        r = self._renderer
-        r.enable_segmentation_rendering()
-        try:
-            r.update_scene(self.data, "head")
-            raw = r.render()
-        finally:
-            r.disable_segmentation_rendering()
-        ids, types = raw[..., 0], raw[..., 1]
+        ids = self._renderer.geom_ids(self.data, "head")
         out = np.full(ids.shape, -1, np.int32)
-        geom = (types == _GEOM) & (ids >= 0)
-        out[geom] = self.world.geom_object[ids[geom]]
+        hit = ids >= 0
+        out[hit] = self.world.geom_object[ids[hit]]
         return out
 
     def render(self):
@@ -259,11 +248,8 @@ class TabletopEnv(gym.Env):
             m = self.model
             m.vis.global_.offwidth = m.vis.global_.offheight = max(size, self.image_size)
             m.vis.quality.offsamples, m.vis.quality.shadowsize = 4, 1024
-            self._video = mujoco.Renderer(m, size, size)
-        r = self._video
-        r.update_scene(self.data, "head")
-        r.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = True
-        return r.render()
+            self._video = FrameRenderer(m, size)
+        return self._video.rgb(self.data, "head", shadows=True)
 
     # ------------------------------------------------------------------ queries
     @property

@@ -9,6 +9,7 @@ from PIL import Image, ImageDraw, ImageFont
 from tqdm import tqdm
 
 from openmoo.catalog import ObjectSpec
+from openmoo.sim.render import FrameRenderer
 from openmoo.sim.scene import PlacedObject, build_mjcf
 from openmoo.sim.variants import get_variant
 
@@ -33,10 +34,8 @@ def render_object(spec: ObjectSpec, size: int = 128) -> np.ndarray:
     cam.lookat[:] = [0.0, 0.0, (spec.shape.hi[2] - spec.shape.lo[2]) / 2]
     cam.distance = 0.12 + 1.9 * extent
     cam.azimuth, cam.elevation = 90.0, -35.0
-    with mujoco.Renderer(model, size, size) as r:
-        r.update_scene(data, cam)
-        r.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = False
-        return r.render()
+    with FrameRenderer(model, size) as r:
+        return r.rgb(data, cam)
 
 
 def contact_sheet(objects: list[ObjectSpec], path: str, tile: int = 112, cols: int = 12) -> str:
