@@ -159,6 +159,11 @@ class Shape:
         self.lo = np.min([b[0] for b in boxes], axis=0)
         self.hi = np.max([b[1] for b in boxes], axis=0)
 
+    def corners(self) -> np.ndarray:
+        """The 8 corners of the bounding box, object frame, (8, 3)."""
+        lo, hi = self.lo, self.hi
+        return np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+
     @property
     def half_extents(self) -> np.ndarray:
         return (self.hi - self.lo) / 2

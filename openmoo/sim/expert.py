@@ -23,10 +23,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Callable
 
+import mujoco
 import numpy as np
 
 from openmoo.sim.env import ACTION_HIGH, ACTION_LOW, TabletopEnv
-from openmoo.sim.geometry import quat_to_rotvec, rotation_between, wrap_angle
+from openmoo.sim.geometry import quat_to_mat, quat_to_rotvec, rotation_between, rotvec_to_quat, wrap_angle
 from openmoo.sim.layout import push_direction
 from openmoo.sim.scene import FINGER_OPEN
 from openmoo.sim.skills import LIFT_M, NEAR_M, Start, inside
@@ -292,9 +293,7 @@ def place_upright_oracle(w: World, s: Start) -> Target:
         rv = rotation_between(o.up, np.array([0.0, 0.0, 1.0]))
         theta = float(np.linalg.norm(rv))
         gp = np.asarray(o.shape.grasp_point)
-        reach = float(np.linalg.norm(np.array([[x, y, z] for x in (o.shape.lo[0], o.shape.hi[0])
-                                               for y in (o.shape.lo[1], o.shape.hi[1])
-                                               for z in (o.shape.lo[2], o.shape.hi[2])]) - gp, axis=1).max())
+        reach = float(np.linalg.norm(o.shape.corners() - gp, axis=1).max())  # grasp point to farthest corner
         z_lift = reach + 0.03
         z_place = tcp[2] - (o.bottom_z - 0.003)
         target = tcp.copy()
@@ -309,8 +308,6 @@ def place_upright_oracle(w: World, s: Start) -> Target:
 
 
 def _rotate(rot: np.ndarray, rotvec: np.ndarray) -> np.ndarray:
-    from openmoo.sim.geometry import quat_to_mat, rotvec_to_quat
-
     return quat_to_mat(rotvec_to_quat(rotvec)) @ rot
 
 
@@ -342,8 +339,6 @@ def to_action(w: World, t: Target) -> np.ndarray:
 
 
 def _mat_to_quat(m: np.ndarray) -> np.ndarray:
-    import mujoco
-
     q = np.empty(4)
     mujoco.mju_mat2Quat(q, np.ascontiguousarray(m).reshape(-1))
     return q

@@ -78,8 +78,7 @@ def _initial_quat(spec: ObjectSpec, pose: str, rng: np.random.Generator) -> np.n
 def _rest(spec: ObjectSpec, quat: np.ndarray) -> tuple[float, np.ndarray, float]:
     """For this orientation: the body-origin height that puts the object on the table, the xy offset
     of its footprint centre from the body origin, and the footprint radius about that centre."""
-    lo, hi = spec.shape.lo, spec.shape.hi
-    c = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])]) @ quat_to_mat(quat).T
+    c = spec.shape.corners() @ quat_to_mat(quat).T
     centre = (c[:, :2].min(axis=0) + c[:, :2].max(axis=0)) / 2
     return float(-c[:, 2].min()), centre, float(np.linalg.norm(c[:, :2] - centre, axis=1).max())
 

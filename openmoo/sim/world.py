@@ -35,9 +35,7 @@ class ObjectState:
         return float(self.up[2])
 
     def corners(self) -> np.ndarray:
-        lo, hi = self.shape.lo, self.shape.hi
-        c = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
-        return self.pos + c @ self.rot.T
+        return self.pos + self.shape.corners() @ self.rot.T
 
     @property
     def bottom_z(self) -> float:
