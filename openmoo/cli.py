@@ -139,6 +139,81 @@ def _bench_policy(args) -> int:
     return 0
 
 
+def _train_detector(args) -> int:
+    from openmoo.detect.train_miniowl import train
+
+    print(f"weights: {train(args)}")
+    return 0
+
+
+def _detect(args) -> int:
+    import numpy as np
+    from PIL import Image, ImageDraw
+
+    from openmoo.detect import make_detector
+    from openmoo.instruction import detector_prompt
+    from openmoo.mask import VALUES
+
+    image = np.asarray(Image.open(args.image).convert("RGB"))
+    kw = {"path": args.weights} if args.weights and args.detector == "miniowl" else ({"model": args.weights} if args.weights else {})
+    det = make_detector(args.detector, **kw)
+    results = det.detect(image, [detector_prompt(d) for d in args.descriptions])
+    scale = max(1, 384 // image.shape[0])
+    im = Image.fromarray(image).resize((image.shape[1] * scale, image.shape[0] * scale), Image.NEAREST)
+    draw = ImageDraw.Draw(im)
+    colours = [(255, 40, 40), (40, 120, 255)]
+    for k, (d, r) in enumerate(zip(args.descriptions, results)):
+        if not r.found:
+            print(f"{d!r}: not found")
+            continue
+        b = r.best
+        x0, y0, x1, y1 = (v * scale for v in b.box_xyxy)
+        c = colours[k % 2]
+        draw.rectangle([x0, y0, x1, y1], outline=c, width=2)
+        cx, cy = b.centre
+        rad = 3 if k < len(VALUES) else 2
+        draw.ellipse([cx * scale - rad, cy * scale - rad, cx * scale + rad, cy * scale + rad], fill=(255, 255, 255), outline=c)
+        draw.text((x0 + 2, max(0, y0 - 11)), f"{d} {b.score:.2f}", fill=c)
+        print(f"{d!r}: box {tuple(round(v, 1) for v in b.box_xyxy)} score {b.score:.3f} (mask value {VALUES[k] if k < 2 else '-'})")
+    out = args.out or "detections.png"
+    im.save(out)
+    print(f"wrote {out}")
+    return 0
+
+
+def _bench_detector(args) -> int:
+    import numpy as np
+
+    from openmoo.detect import make_detector
+    from openmoo.detect.bench import bench_detector, format_report, latency_ms, owlvit_b32_latency_ms
+
+    dets = {n: make_detector(n) for n in args.detectors.split(",") if n}
+    rep = bench_detector(dets, args.scenes)
+    img = np.random.default_rng(0).integers(0, 256, (128, 128, 3), dtype=np.uint8)
+    lat = {f"{n} (128x128, 2 queries, batch 1)": latency_ms(d, img, ["An image of a red soda can", "An image of a blue bowl"]) for n, d in dets.items()}
+    if not args.no_owlvit_timing:
+        lat["owlvit B/32 architecture (random weights, 768x768, 2 queries, bf16)"] = owlvit_b32_latency_ms()
+    print(json.dumps({"results": rep, "latency_ms": lat}, indent=1) if args.json else format_report(rep, lat))
+    return 0
+
+
+def _eval(args) -> int:
+    from openmoo.evaluate import evaluate
+    from openmoo.policy import load_policy
+
+    policy = load_policy(args.policy)
+    skills, splits = args.skills.split(","), args.splits.split(",")
+    res = evaluate(policy, skills, splits, args.episodes, detector=args.detector)
+    if args.json:
+        print(json.dumps(res, indent=1))
+        return 0
+    print("| skill | " + " | ".join(splits) + " |\n|---|" + "---|" * len(splits))
+    for sk in skills:
+        cells = [f"{res[f'{sk}/{sp}']['success']}/{res[f'{sk}/{sp}']['episodes']}" for sp in splits]
+        print(f"| {sk} | " + " | ".join(cells) + " |")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="moo", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = p.add_subparsers(dest="command", required=True)
@@ -204,6 +279,36 @@ def build_parser() -> argparse.ArgumentParser:
     bp.add_argument("--kinds", default="moo", help="comma-separated: moo,rt1,vima_like")
     bp.add_argument("--json", action="store_true")
     bp.set_defaults(fn=_bench_policy)
+
+    from openmoo.detect.train_miniowl import add_arguments as detector_arguments
+
+    td = sub.add_parser("train-detector", help="train the embedded miniowl detector on rendered scenes")
+    detector_arguments(td)
+    td.set_defaults(fn=_train_detector)
+
+    ev = sub.add_parser("eval", help="closed-loop success of a policy checkpoint per skill x split")
+    ev.add_argument("--policy", required=True, metavar="DIR", help="checkpoint folder (config.json + model.safetensors)")
+    ev.add_argument("--skills", default="pick")
+    ev.add_argument("--splits", default="seen,unseen_object,unseen_category")
+    ev.add_argument("--episodes", type=int, default=20, help="episodes per skill x split")
+    ev.add_argument("--detector", default="oracle")
+    ev.add_argument("--json", action="store_true")
+    ev.set_defaults(fn=_eval)
+
+    dt = sub.add_parser("detect", help="detect described objects in an image; draw boxes and mask dots")
+    dt.add_argument("image")
+    dt.add_argument("descriptions", nargs="+", help='e.g. "red soda can" "blue plastic bowl"')
+    dt.add_argument("--detector", default="miniowl", help="miniowl | owlvit | owlv2")
+    dt.add_argument("--weights", help="weights folder (miniowl) or model id/folder (owlvit, owlv2)")
+    dt.add_argument("--out", help="PNG to write (default detections.png)")
+    dt.set_defaults(fn=_detect)
+
+    bdt = sub.add_parser("bench-detector", help="detector hit rates by query type and split, rejection, latency")
+    bdt.add_argument("--scenes", type=int, default=500)
+    bdt.add_argument("--detectors", default="miniowl")
+    bdt.add_argument("--no-owlvit-timing", action="store_true")
+    bdt.add_argument("--json", action="store_true")
+    bdt.set_defaults(fn=_bench_detector)
 
     bd = sub.add_parser("bench-dataset", help="collection speed (1 and 2 workers), bytes/episode, reader windows/s")
     bd.add_argument("--episodes", type=int, default=40)

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from openmoo.detect import oracle
+from openmoo.detect import first_frame_boxes
 from openmoo.mask import ObjectNotFound, render_mask
 from openmoo.sim.env import TabletopEnv
 from openmoo.sim.skills import get_skill
@@ -22,10 +22,9 @@ EVAL_SEED = 2_000_000
 
 def first_frame_mask(env: TabletopEnv, n_objects: int, detector: str = "oracle", size: int | None = None) -> np.ndarray:
     """The mask for the instruction's objects from the detector on the current (first) frame."""
-    if detector != "oracle":
-        raise ValueError(f"unknown detector {detector!r}; available: oracle")
-    boxes = oracle.boxes_from_segmentation(env.render_seg(), list(range(n_objects)))
     names = [o.spec.name for o in env.episode.objects[:n_objects]]
+    seg = env.render_seg() if detector == "oracle" else None
+    boxes = first_frame_boxes(detector, env.render_rgb(), names, seg=seg)
     return render_mask(boxes, size or env.image_size, env.image_size, names)
 
 

@@ -39,3 +39,67 @@ def render_mask(boxes: list, size: int = 128, image_size: int = 128, names: list
         r = min(max(int(cy * scale), 0), size - 1)
         mask[r, c] = VALUES[k]
     return mask
+
+
+# ------------------------------------------------------------------ the paper's alternatives (ablations)
+def render_box_mask(boxes: list, size: int = 128, image_size: int = 128) -> np.ndarray:
+    """Filled boxes (value per object as for dots)."""
+    mask = np.zeros((size, size), np.float32)
+    s = size / image_size
+    for k in reversed(range(len(boxes))):
+        if boxes[k] is None:
+            raise ObjectNotFound(f"object {k} was not found in the image; no mask can be made")
+        x0, y0, x1, y1 = (int(round(v * s)) for v in boxes[k])
+        mask[max(y0, 0) : max(y1, y0 + 1), max(x0, 0) : max(x1, x0 + 1)] = VALUES[k]
+    return mask
+
+
+def render_segmentation_mask(seg: np.ndarray, indices: list[int]) -> np.ndarray:
+    """The objects' own pixels (from a segmentation image, e.g. the oracle's)."""
+    mask = np.zeros(seg.shape, np.float32)
+    for k in reversed(range(len(indices))):
+        hit = seg == indices[k]
+        if not hit.any():
+            raise ObjectNotFound(f"object {indices[k]} is not visible; no mask can be made")
+        mask[hit] = VALUES[k]
+    return mask
+
+
+def render_gaussian_mask(boxes: list, size: int = 128, image_size: int = 128, sigma: float = 3.0) -> np.ndarray:
+    """A Gaussian blob (peak = the object's value) at each box centre."""
+    mask = np.zeros((size, size), np.float32)
+    yy, xx = np.mgrid[0:size, 0:size]
+    s = size / image_size
+    for k in reversed(range(len(boxes))):
+        if boxes[k] is None:
+            raise ObjectNotFound(f"object {k} was not found in the image; no mask can be made")
+        cx, cy = (v * s for v in box_centre(boxes[k]))
+        blob = VALUES[k] * np.exp(-((xx - cx) ** 2 + (yy - cy) ** 2) / (2 * sigma**2))
+        mask = np.maximum(mask, blob.astype(np.float32))
+    return mask
+
+
+def displace_box(box, seg_hit: np.ndarray | None, mode: str, rng: np.random.Generator, px_per_cm: float = 3.0):
+    """The paper's mask-sensitivity study: move the dot.
+
+    on_object: to a random pixel of the object (needs its segmentation pixels ``seg_hit``);
+    near: off the object by less than 5 cm; far: off the object by more than 5 cm.
+    Returns a zero-size box at the new point."""
+    cx, cy = box_centre(box)
+    if mode == "on_object":
+        if seg_hit is None or not seg_hit.any():
+            raise ValueError("on_object displacement needs the object's segmentation pixels")
+        ys, xs = np.nonzero(seg_hit)
+        j = rng.integers(len(xs))
+        x, y = float(xs[j]) + 0.5, float(ys[j]) + 0.5
+    elif mode in ("near", "far"):
+        half = max(box[2] - box[0], box[3] - box[1]) / 2
+        lo, hi = (half + 1, half + 5 * px_per_cm) if mode == "near" else (half + 5 * px_per_cm, half + 12 * px_per_cm)
+        r, a = rng.uniform(lo, hi), rng.uniform(0, 2 * np.pi)
+        x, y = cx + r * np.cos(a), cy + r * np.sin(a)
+    else:
+        raise ValueError(f"unknown displacement {mode!r}; valid: on_object, near, far")
+    return (x, y, x, y)
+
+
+MASK_KINDS = ("dot", "box", "gaussian", "segmentation")

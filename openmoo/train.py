@@ -5,7 +5,8 @@
 
 Masks come from a detector run once on each episode's first frame and cached beside the dataset
 (``DIR/detections/<detector>-<version>/<episode>.json``), so the policy trains with the detector's
-errors in the loop. ``--detector oracle`` uses the simulator's segmentation instead.
+errors in the loop (default: the shipped miniowl). ``--detector oracle`` uses the simulator's
+segmentation instead; episodes whose objects the detector does not find are left out.
 
 Augmentation (``--augment``): a random shift of up to 6 px (the same for every frame of a window and
 for its mask) and brightness/contrast jitter of +-15 %.
@@ -35,11 +36,9 @@ from openmoo.policy import load_policy, make_policy, preset, save_policy
 # ------------------------------------------------------------------------------ masks
 def episode_masks(ds: Dataset, detector: str, size: int) -> list[np.ndarray | None]:
     """One mask per episode from the detector on frame 0, cached on disk; None when not found."""
-    from openmoo.detect import oracle
+    from openmoo.detect import detector_tag, first_frame_boxes
 
-    if detector != "oracle":
-        raise ValueError(f"unknown detector {detector!r} for training masks; available: oracle")
-    cache_dir = ds.root / "detections" / f"{oracle.NAME}-{oracle.VERSION}"
+    cache_dir = ds.root / "detections" / detector_tag(detector)
     cache_dir.mkdir(parents=True, exist_ok=True)
     out = []
     for i, path in enumerate(ds.paths):
@@ -48,9 +47,10 @@ def episode_masks(ds: Dataset, detector: str, size: int) -> list[np.ndarray | No
             rec = json.loads(f.read_text())
         else:
             ep = ds.episode(i)
-            boxes = oracle.boxes_from_segmentation(ep.seg0(), list(range(len(ep.meta["targets"]))))
-            rec = {"detector": oracle.NAME, "version": oracle.VERSION, "boxes": boxes, "image_size": int(ep.rgb(0).shape[0])}
-            tmp = f.with_suffix(".tmp")
+            rgb0 = ep.rgb(0)
+            boxes = first_frame_boxes(detector, rgb0, ep.meta["target_names"], seg=ep.seg0() if detector == "oracle" else None)
+            rec = {"detector": detector_tag(detector), "queries": ep.meta["target_names"], "boxes": boxes, "image_size": int(rgb0.shape[0])}
+            tmp = f.with_suffix(f".tmp{os.getpid()}")  # DDP ranks may write the same entry: each its own tmp
             tmp.write_text(json.dumps(rec))
             os.replace(tmp, f)
         try:
@@ -149,6 +149,11 @@ def train(args: argparse.Namespace) -> Path:
         raise ValueError(f"{args.data} has no episodes")
     if policy.uses_mask:
         masks = episode_masks(ds, args.detector, cfg.image_size)
+        missed = sum(m is None for m in masks)
+        if missed == len(masks):
+            raise ValueError(f"the {args.detector} detector found the instruction's objects in none of the {len(masks)} episodes")
+        if missed and rank == 0:
+            print(f"{args.detector}: objects not found in {missed}/{len(masks)} first frames; those episodes are left out", file=sys.stderr)
     else:  # RT-1 reads no mask; the loader still yields one so every policy gets the same batch
         masks = [np.zeros((cfg.image_size, cfg.image_size), np.float32)] * len(ds)
     from openmoo.text import TextEncoder
@@ -252,7 +257,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--policy", default="moo", choices=["moo", "rt1", "vima_like"])
     p.add_argument("--preset", default="moo-cpu", help="size preset: moo-cpu, moo-2m, moo-10m, moo-111m")
     p.add_argument("--history", type=int, default=6)
-    p.add_argument("--detector", default="oracle", help="masks from this detector on each first frame")
+    p.add_argument("--detector", default="miniowl", help="masks from this detector on each first frame (miniowl, oracle, owlvit)")
     p.add_argument("--steps", type=int, default=2000)
     p.add_argument("--batch", type=int, default=32)
     p.add_argument("--lr", type=float, default=1e-3)

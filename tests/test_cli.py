@@ -38,3 +38,21 @@ def test_bench_expert_tiny(capsys):
     rep = json.loads(capsys.readouterr().out)
     assert rep["success"]["pick/train"]["episodes"] == 1
     assert rep["speed"]["steps_per_s_rgb_seg"] > 0
+
+
+def test_detect_draws_boxes(tmp_path, capsys):
+    import numpy as np
+    from PIL import Image
+
+    from openmoo.sim import TabletopEnv
+
+    env = TabletopEnv(skill="pick")
+    obs, info = env.reset(seed=2, options={"objects": ["red soda can"]})
+    Image.fromarray(obs["rgb"]).save(tmp_path / "f.png")
+    assert main(["detect", str(tmp_path / "f.png"), "red soda can", "--out", str(tmp_path / "b.png")]) == 0
+    out = capsys.readouterr().out
+    assert "'red soda can': box" in out and (tmp_path / "b.png").exists()
+    box = [float(v) for v in out.split("box (")[1].split(")")[0].split(",")]
+    cx, cy = (box[0] + box[2]) / 2, (box[1] + box[3]) / 2
+    assert obs["seg"][int(cy), int(cx)] == 0  # on the can
+    assert np.asarray(Image.open(tmp_path / "b.png")).shape[0] == 384

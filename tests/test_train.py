@@ -26,22 +26,35 @@ def _train_cmd(data, out, *extra):
 @pytest.mark.parametrize("kind", ["moo", "rt1", "vima_like"])
 def test_train_writes_checkpoint_metrics_and_resumes(data, tmp_path, kind):
     out = tmp_path / kind
-    subprocess.run(_train_cmd(data, out, "--policy", kind, "--augment"), check=True, capture_output=True)
+    subprocess.run(_train_cmd(data, out, "--policy", kind, "--augment", "--detector", "oracle"), check=True, capture_output=True)
     meta = json.loads((out / "config.json").read_text())
     assert meta["steps"] == 4 and meta["config"]["kind"] == kind and meta["dataset_episodes"] == 3
     rows = list(csv.DictReader(open(out / "metrics.csv")))
     assert [int(r["step"]) for r in rows] == [2, 4] and all(float(r["loss"]) > 0 for r in rows)
     p = load_policy(out)
     assert p.config.history == 2
-    subprocess.run(_train_cmd(data, out, "--policy", kind, "--resume") + ["--steps", "6"], check=True, capture_output=True)
+    subprocess.run(_train_cmd(data, out, "--policy", kind, "--resume", "--detector", "oracle") + ["--steps", "6"], check=True, capture_output=True)
     assert json.loads((out / "config.json").read_text())["steps"] == 6
     if kind != "rt1":  # masks were computed once from the first frame and cached beside the dataset
         assert len(list((data / "detections" / "oracle-1").glob("*.json"))) == 3
 
 
-def test_ddp_two_processes_on_gloo(data, tmp_path):
+def test_ddp_two_processes_on_gloo_with_the_detector_in_the_loop(data, tmp_path):
     out = tmp_path / "ddp"
     cmd = [sys.executable, "-m", "torch.distributed.run", "--nproc_per_node", "2", "--master_port", "29533"]
     res = subprocess.run(cmd + _train_cmd(data, out)[1:], capture_output=True, text=True, timeout=300)
     assert res.returncode == 0, res.stderr[-2000:]
-    assert json.loads((out / "config.json").read_text())["steps"] == 4
+    meta = json.loads((out / "config.json").read_text())
+    assert meta["steps"] == 4 and meta["detector"] == "miniowl"
+    cached = list((data / "detections").glob("miniowl-*/*.json"))
+    assert len(cached) == 3 and all(json.loads(f.read_text())["queries"] for f in cached)
+
+
+def test_eval_cli_runs_a_trained_checkpoint(data, tmp_path, capsys):
+    from openmoo.cli import main
+
+    out = tmp_path / "m"
+    subprocess.run(_train_cmd(data, out, "--detector", "oracle"), check=True, capture_output=True)
+    assert main(["eval", "--policy", str(out), "--skills", "pick,place_into", "--splits", "seen", "--episodes", "1", "--json"]) == 0
+    res = json.loads(capsys.readouterr().out)
+    assert res["pick/seen"]["episodes"] == 1 and res["place_into/seen"]["episodes"] == 1

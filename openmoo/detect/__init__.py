@@ -55,5 +55,40 @@ def make_detector(name: str, **kwargs) -> Detector:
     return factory(**kwargs)
 
 
+_CACHE: dict[str, Detector] = {}
+
+
+def get_detector(name: str) -> Detector:
+    """A shared instance per backend name (weights load once per process)."""
+    if name not in _CACHE:
+        _CACHE[name] = make_detector(name)
+    return _CACHE[name]
+
+
+def first_frame_boxes(detector: str | Detector, rgb, names: list[str], seg=None) -> list:
+    """Best box per named object in the first frame (None where not found), the paper's prompt form.
+    ``detector="oracle"`` reads ``seg`` (object i of the instruction = segmentation index i)."""
+    from openmoo.instruction import detector_prompt
+
+    if detector == "oracle":
+        if seg is None:
+            raise DetectorError("the oracle needs the segmentation image")
+        return boxes_from_segmentation(seg, list(range(len(names))))
+    det = get_detector(detector) if isinstance(detector, str) else detector
+    results = det.detect(rgb, [detector_prompt(n) for n in names])
+    return [r.best.box_xyxy if r.found else None for r in results]
+
+
+def detector_tag(detector: str | Detector) -> str:
+    """name-version, for caches of detections."""
+    if detector == "oracle":
+        from openmoo.detect import oracle
+
+        return f"{oracle.NAME}-{oracle.VERSION}"
+    det = get_detector(detector) if isinstance(detector, str) else detector
+    return f"{det.name}-{det.version}"
+
+
 __all__ = ["DETECTORS", "Detection", "Detector", "DetectorError", "ImageQuery", "OracleDetector", "QueryResult",
-           "boxes_from_segmentation", "make_detector", "register_detector", "strip_prompt"]
+           "boxes_from_segmentation", "detector_tag", "first_frame_boxes", "get_detector", "make_detector", "register_detector",
+           "strip_prompt"]

@@ -67,11 +67,11 @@ class DetectorError(ValueError):
     pass
 
 
-def check_image(image: np.ndarray) -> np.ndarray:
+def check_image(image: np.ndarray, min_size: int = 8) -> np.ndarray:
     if not isinstance(image, np.ndarray) or image.dtype != np.uint8 or image.ndim != 3 or image.shape[2] != 3:
         got = f"{type(image).__name__} {getattr(image, 'dtype', '')} {getattr(image, 'shape', '')}"
         raise DetectorError(f"image must be a uint8 numpy array of shape (H, W, 3), got {got}")
-    if min(image.shape[:2]) < 8:
+    if min(image.shape[:2]) < min_size:
         raise DetectorError(f"image too small: {image.shape[:2]}")
     return image
 
@@ -88,7 +88,7 @@ def check_queries(queries: list[Query]) -> list[Query]:
             if len(q) > MAX_QUERY_CHARS:
                 raise DetectorError(f"text query longer than {MAX_QUERY_CHARS} characters: {q[:40]!r}...")
         elif isinstance(q, ImageQuery):
-            check_image(q.image)
+            check_image(q.image, min_size=2)
         else:
             raise DetectorError(f"a query is a string or an ImageQuery, got {type(q).__name__}")
     return queries

@@ -57,7 +57,7 @@ class OwlViTDetector:
         torch = self._torch
         if text_idx:
             texts = [queries[i] for i in text_idx]
-            inputs = self.processor(text=[texts], images=[image], return_tensors="pt").to(self.device)
+            inputs = self.processor(text=[texts], images=[image], return_tensors="pt", padding="max_length", truncation=True).to(self.device)
             with torch.no_grad(), self._autocast():
                 out = self.model(**inputs)
             out.logits, out.pred_boxes = out.logits.float(), out.pred_boxes.float()

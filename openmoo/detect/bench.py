@@ -1,0 +1,131 @@
+"""`moo bench-detector`: top-1 centre hit rates by query type and split, absent-object rejection,
+and latency, on fresh hard scenes (each target has a same-colour and a same-category distractor
+where the catalog has them).
+
+    moo bench-detector --scenes 500
+"""
+
+from __future__ import annotations
+
+import collections
+import time
+
+import numpy as np
+from tqdm import tqdm
+
+from openmoo.catalog import load_catalog
+from openmoo.detect.base import ImageQuery
+from openmoo.detect.heldout import HELDOUT_OBJECTS, HELDOUT_PARAPHRASE, synonym_queries
+from openmoo.detect.oracle import OracleDetector
+from openmoo.detect.scenes import MIN_PIXELS, crop, render_scene
+from openmoo.instruction import detector_prompt
+
+BENCH_SEED = 3_000_000
+SPLIT_OF = {"core": "seen", "diverse": "seen", "unseen_object": "unseen_object", "unseen_category": "unseen_category", "open_world": "open_world"}
+
+
+def _hard_distractors(target, objs, rng) -> list:
+    same_colour = [o for o in objs if o.color == target.color and o.category != target.category and not o.shape.container]
+    same_category = [o for o in objs if o.category == target.category and o.id != target.id]
+    out = []
+    for pool in (same_colour, same_category):
+        if pool:
+            out.append(pool[rng.integers(len(pool))])
+    return out
+
+
+def bench_detector(detectors: dict, scenes: int = 500, seed: int = BENCH_SEED, progress: bool = True) -> dict:
+    cat = load_catalog()
+    objs = [o for o in cat if not o.shape.container]  # containers are references, seldom queried
+    all_objs = list(cat)
+    rng = np.random.default_rng(seed)
+    tallies: dict = {name: collections.defaultdict(lambda: [0, 0]) for name in [*detectors, "oracle"]}
+    for k in tqdm(range(scenes), desc="bench-detector", unit="scene", disable=not progress):
+        target = objs[k % len(objs)] if k < len(objs) else objs[rng.integers(len(objs))]
+        rgb, seg, scene = render_scene(all_objs, rng, first=target, extra=_hard_distractors(target, all_objs, rng), n_range=(3, 5))
+        if (seg == 0).sum() < MIN_PIXELS:
+            continue
+        queries, kinds = [], []
+        heldout = target.id in HELDOUT_OBJECTS
+        queries.append(detector_prompt(target.descriptions[0]))
+        kinds.append("heldout_object" if heldout else "description")
+        if not heldout:
+            queries.append(detector_prompt(target.descriptions[HELDOUT_PARAPHRASE]))
+            kinds.append("heldout_paraphrase")
+            syn = synonym_queries(target)
+            if syn:
+                queries.append(detector_prompt(syn[rng.integers(len(syn))]))
+                kinds.append("synonym")
+        # an exemplar of the same object from another scene
+        r2, s2, _ = render_scene(all_objs, rng, first=target, n_range=(2, 3))
+        if (s2 == 0).sum() >= MIN_PIXELS:
+            queries.append(ImageQuery(crop(r2, s2, 0), target.name))
+            kinds.append("image_query")
+        present = {o.id for o in scene}
+        absent = [o for o in all_objs if o.id not in present and o.category not in {s.category for s in scene}]
+        queries.append(detector_prompt(absent[rng.integers(len(absent))].descriptions[0]))
+        kinds.append("absent")
+        split = SPLIT_OF[target.split]
+        oracle = OracleDetector(seg, {i: list(o.descriptions) for i, o in enumerate(scene)})
+        for name, det in [*detectors.items(), ("oracle", oracle)]:
+            usable = [(q, kd) for q, kd in zip(queries, kinds) if name != "oracle" or not isinstance(q, ImageQuery)]
+            results = det.detect(rgb, [q for q, _ in usable])
+            for (q, kd), r in zip(usable, results):
+                t = tallies[name]
+                if kd == "absent":
+                    t["absent_rejected"][0] += int(not r.found)
+                    t["absent_rejected"][1] += 1
+                    continue
+                hit = False
+                if r.found:
+                    cx, cy = r.best.centre
+                    hit = bool(seg[min(int(cy), seg.shape[0] - 1), min(int(cx), seg.shape[1] - 1)] == 0)
+                t[kd][0] += hit
+                t[kd][1] += 1
+                if kd in ("description", "heldout_object"):
+                    t[f"split:{split}"][0] += hit
+                    t[f"split:{split}"][1] += 1
+    return {name: {k: {"hits": v[0], "total": v[1], "rate": v[0] / max(v[1], 1)} for k, v in t.items()} for name, t in tallies.items()}
+
+
+def latency_ms(detector, image: np.ndarray, queries: list, runs: int = 30) -> float:
+    detector.detect(image, queries)  # warm-up; caches text embeddings
+    t = time.perf_counter()
+    for _ in range(runs):
+        detector.detect(image, queries)
+    return (time.perf_counter() - t) / runs * 1e3
+
+
+def owlvit_b32_latency_ms(runs: int = 3, bf16: bool = True) -> float:
+    """The OWL-ViT B/32 architecture (random weights, 768 x 768, 2 text queries) on this CPU."""
+    import torch
+    from transformers import OwlViTConfig, OwlViTForObjectDetection
+
+    model = OwlViTForObjectDetection(OwlViTConfig()).eval()
+    pix = torch.randn(1, 3, 768, 768)
+    ids = torch.randint(0, 1000, (2, 16))
+    mask = torch.ones_like(ids)
+    with torch.no_grad(), torch.autocast("cpu", dtype=torch.bfloat16, enabled=bf16):
+        model(input_ids=ids, pixel_values=pix, attention_mask=mask)
+        t = time.perf_counter()
+        for _ in range(runs):
+            model(input_ids=ids, pixel_values=pix, attention_mask=mask)
+    return (time.perf_counter() - t) / runs * 1e3
+
+
+ORDER = ["description", "heldout_paraphrase", "synonym", "heldout_object", "image_query", "absent_rejected",
+         "split:seen", "split:unseen_object", "split:unseen_category", "split:open_world"]
+
+
+def format_report(rep: dict, latency: dict) -> str:
+    names = list(rep)
+    lines = ["| measure | " + " | ".join(names) + " |", "|---|" + "---|" * len(names)]
+    for k in ORDER:
+        cells = []
+        for n in names:
+            v = rep[n].get(k)
+            cells.append(f"{v['rate']:.1%} ({v['hits']}/{v['total']})" if v else "-")
+        lines.append(f"| {k.replace('_', ' ')} | " + " | ".join(cells) + " |")
+    lines.append("")
+    lines += [f"latency {k}: {v:.1f} ms" for k, v in latency.items()]
+    return "\n".join(lines)

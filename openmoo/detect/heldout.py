@@ -1,0 +1,53 @@
+"""What miniowl never sees in training, to measure true zero-shot detection.
+
+- ``HELDOUT_OBJECTS``: whole objects (never rendered for training);
+- the paraphrase at ``HELDOUT_PARAPHRASE`` of every object (training uses the others);
+- synonyms: colour words and nouns that occur in no catalog description (checked by a test), used
+  as "crimson soda can" (colour synonym + a trained noun) or "blue basin" (trained colour + noun synonym).
+"""
+
+from __future__ import annotations
+
+HELDOUT_OBJECTS = (
+    "black_soda_can", "orange_water_bottle", "pink_dumbbell", "yellow_toy_car", "orange_chip_bag", "purple_jar",
+    "white_eggplant", "blue_candle", "green_thermos", "yellow_bell_pepper", "pink_peach", "white_basket",
+)
+HELDOUT_PARAPHRASE = 2  # descriptions[2]
+
+COLOUR_SYNONYMS = {
+    "red": ("crimson", "scarlet"), "blue": ("navy", "azure"), "green": ("emerald",), "yellow": ("golden",),
+    "purple": ("violet",), "pink": ("magenta",), "white": ("ivory",), "black": ("ebony",), "orange": ("tangerine",),
+}
+NOUN_SYNONYMS = {"bowl": "basin", "mug": "teacup", "soda_can": "cola tin", "tennis_ball": "racquet ball", "banana": "plantain"}
+
+
+def synonym_queries(obj) -> list[str]:
+    """Held-out phrasings of a catalog object (may be empty)."""
+    out = []
+    noun = obj.descriptions[0][len(obj.color) + 1 :] if obj.color and obj.descriptions[0].startswith(obj.color + " ") else None
+    if noun:
+        for syn in COLOUR_SYNONYMS.get(obj.color, ()):
+            out.append(f"{syn} {noun}")
+        if obj.category in NOUN_SYNONYMS:
+            out.append(f"{obj.color} {NOUN_SYNONYMS[obj.category]}")
+    return out
+
+
+# Training-only phrasings (never the held-out words above): more ways to say a colour and more
+# sentence shapes, so the text projection learns to read meaning rather than one template.
+COLOUR_VARIANTS = {
+    "red": ("bright red", "reddish"), "blue": ("bluish", "dark blue"), "green": ("greenish", "light green"),
+    "yellow": ("yellowish", "bright yellow"), "purple": ("purplish", "deep purple"), "pink": ("pinkish", "light pink"),
+    "white": ("whitish", "off-white"), "black": ("blackish", "dark black"), "orange": ("orangey", "bright orange"),
+    "brown": ("brownish", "dark brown"), "gray": ("grey", "greyish"), "silver": ("metallic", "shiny silver"),
+}
+TEMPLATES = ("the {c} {n}", "a {c} {n}", "{n} that is {c}", "{c} colored {n}", "{n} in {c}")
+
+
+def training_phrasings(obj) -> list[str]:
+    """Extra training descriptions of an object built from its trained description words."""
+    if not obj.color or not obj.descriptions[0].startswith(obj.color + " "):
+        return []
+    nouns = [d[len(obj.color) + 1 :] for k, d in enumerate(obj.descriptions) if k != HELDOUT_PARAPHRASE and d.startswith(obj.color + " ")]
+    colours = [obj.color, *COLOUR_VARIANTS.get(obj.color.split()[0], ())]
+    return [t.format(c=c, n=n) for n in nouns for c in colours for t in TEMPLATES]

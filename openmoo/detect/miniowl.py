@@ -1,0 +1,202 @@
+"""miniowl: a compact OWL-ViT-style open-vocabulary detector, trained here on simulator renders of
+the catalog (standing in for a VLM's internet-scale knowledge), shipped in the repo.
+
+Like OWL-ViT: the image becomes a grid of patch embeddings (16 x 16 at 128 x 128), each with a box
+and a class embedding; a text query is embedded by a frozen sentence encoder (all-MiniLM-L6-v2)
+through a learned projection; a patch's logit for a query is its cosine similarity times a learned
+temperature, plus a per-patch learned shift, times a per-patch learned scale. An image query is
+the mean class embedding of the exemplar crop's central patches, from the same image tower.
+
+    det = MiniOwlDetector.load()                              # the shipped weights
+    det.detect(rgb, ["An image of a red soda can", ImageQuery(crop)])
+"""
+
+from __future__ import annotations
+
+import json
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from openmoo.detect.base import Detection, DetectorError, Query, QueryResult, check_image, check_queries, strip_prompt
+
+NAME = "miniowl"
+FORMAT_VERSION = 1
+SHIPPED = "weights/miniowl"  # inside openmoo/detect/
+
+
+def _block(cin: int, cout: int, stride: int) -> nn.Sequential:
+    return nn.Sequential(nn.Conv2d(cin, cout, 3, stride, 1, bias=False), nn.BatchNorm2d(cout), nn.GELU())
+
+
+class Residual(nn.Module):
+    def __init__(self, c: int, dilation: int = 1):
+        super().__init__()
+        self.body = nn.Sequential(nn.Conv2d(c, c, 3, 1, dilation, dilation, bias=False), nn.BatchNorm2d(c), nn.GELU(),
+                                  nn.Conv2d(c, c, 3, 1, 1, bias=False), nn.BatchNorm2d(c))
+
+    def forward(self, x):
+        return F.gelu(x + self.body(x))
+
+
+class MiniOwl(nn.Module):
+    """(N, 3, H, W) uint8-range float -> per-patch class embeddings (N, P, E), boxes (N, P, 4) in
+    [0, 1] image coordinates (cx, cy, w, h), logit shift (N, P) and scale (N, P)."""
+
+    def __init__(self, width: int = 128, embed: int = 128, text_dim: int = 384):
+        super().__init__()
+        self.backbone = nn.Sequential(
+            _block(5, 32, 2), _block(32, 48, 1), _block(48, 64, 2), Residual(64), _block(64, width, 2),
+            Residual(width), Residual(width, 2), Residual(width, 4),
+        )
+        self.class_head = nn.Conv2d(width, embed, 1)
+        self.box_head = nn.Sequential(nn.Conv2d(width, width, 1), nn.GELU(), nn.Conv2d(width, 4, 1))
+        self.shift_scale = nn.Conv2d(width, 2, 1)
+        self.text_proj = nn.Sequential(nn.Linear(text_dim, 256), nn.GELU(), nn.Linear(256, embed))
+        self.log_temp = nn.Parameter(torch.tensor(np.log(10.0), dtype=torch.float32))
+        self.register_buffer("mean", torch.tensor([0.485, 0.456, 0.406]).view(1, 3, 1, 1) * 255, persistent=False)
+        self.register_buffer("std", torch.tensor([0.229, 0.224, 0.225]).view(1, 3, 1, 1) * 255, persistent=False)
+
+    def image_features(self, rgb: torch.Tensor) -> dict:
+        n, _, h, w = rgb.shape
+        x = (rgb - self.mean) / self.std
+        ys, xs = torch.linspace(-1, 1, h, device=x.device), torch.linspace(-1, 1, w, device=x.device)
+        yy, xx = torch.meshgrid(ys, xs, indexing="ij")
+        x = torch.cat([x, torch.stack([xx, yy])[None].expand(n, 2, h, w).to(x.dtype)], 1)
+        f = self.backbone(x)
+        gh, gw = f.shape[2:]
+        emb = F.normalize(self.class_head(f).flatten(2).transpose(1, 2).float(), dim=-1)
+        raw = self.box_head(f).flatten(2).transpose(1, 2).float()
+        gy, gx = torch.meshgrid((torch.arange(gh, device=x.device) + 0.5) / gh, (torch.arange(gw, device=x.device) + 0.5) / gw, indexing="ij")
+        centre = torch.stack([gx.flatten(), gy.flatten()], -1)[None]
+        cxcy = centre + torch.tanh(raw[..., :2]) * (2.0 / gh)
+        wh = torch.sigmoid(raw[..., 2:] - 2.0)
+        ss = self.shift_scale(f).flatten(2).transpose(1, 2).float()
+        return {"emb": emb, "box": torch.cat([cxcy, wh], -1), "shift": ss[..., 0], "scale": F.elu(ss[..., 1]) + 1, "grid": (gh, gw)}
+
+    def embed_text(self, text_emb: torch.Tensor) -> torch.Tensor:
+        return F.normalize(self.text_proj(text_emb), dim=-1)
+
+    def logits(self, feats: dict, q: torch.Tensor) -> torch.Tensor:
+        """q (N, Q, E) unit query embeddings -> (N, Q, P) logits."""
+        sim = torch.einsum("nqe,npe->nqp", q, feats["emb"]) * self.log_temp.exp()
+        return (sim + feats["shift"][:, None]) * feats["scale"][:, None]
+
+
+def exemplar_canvas(crop: np.ndarray, image_size: int = 128, grid: int = 16) -> tuple[np.ndarray, np.ndarray]:
+    """The exemplar pasted at its own scale (shrunk only if larger than half the image) at the
+    centre of a neutral grey canvas, and the fraction of each patch it covers (grid x grid, flat)."""
+    from PIL import Image
+
+    h, w = crop.shape[:2]
+    scale = min(1.0, (image_size / 2) / max(h, w))
+    if scale < 1.0:
+        crop = np.asarray(Image.fromarray(crop).resize((max(1, round(w * scale)), max(1, round(h * scale))), Image.BILINEAR))
+        h, w = crop.shape[:2]
+    canvas = np.full((image_size, image_size, 3), 128, np.uint8)
+    y0, x0 = (image_size - h) // 2, (image_size - w) // 2
+    canvas[y0 : y0 + h, x0 : x0 + w] = crop
+    cover = np.zeros((image_size, image_size), np.float32)
+    cover[y0 : y0 + h, x0 : x0 + w] = 1
+    p = image_size // grid
+    weight = cover.reshape(grid, p, grid, p).mean((1, 3)).reshape(-1)
+    return canvas, weight.astype(np.float32)
+
+
+def image_query_vector(emb: torch.Tensor, weight: torch.Tensor) -> torch.Tensor:
+    """(N, P, E) patch embeddings, (N, P) coverage -> (N, E) unit query vectors."""
+    v = (emb * weight[..., None]).sum(1) / weight.sum(1, keepdim=True).clamp(min=1e-6)
+    return F.normalize(v, dim=-1)
+
+
+def cxcywh_to_xyxy(b: torch.Tensor) -> torch.Tensor:
+    cx, cy, w, h = b.unbind(-1)
+    return torch.stack([cx - w / 2, cy - h / 2, cx + w / 2, cy + h / 2], -1)
+
+
+class MiniOwlDetector:
+    """The inference wrapper: weights + config + a cache of text embeddings."""
+
+    name = NAME
+
+    def __init__(self, model: MiniOwl, config: dict, threshold: float = 0.0, bf16: bool = True):
+        self.model = model.eval()
+        self.bf16 = bf16  # bf16 autocast for the image tower (AMX CPUs); heads and logits stay fp32
+        self.config = config
+        self.version = str(config.get("version", "1"))
+        self.threshold = threshold
+        self._text: dict[str, torch.Tensor] = {}
+
+    @classmethod
+    def load(cls, path: str | Path | None = None, threshold: float | None = None) -> "MiniOwlDetector":
+        from safetensors.torch import load_file
+
+        folder = Path(path) if path else Path(str(resources.files("openmoo.detect").joinpath(SHIPPED)))
+        cfg_p, w_p = folder / "config.json", folder / "model.safetensors"
+        missing = [p.name for p in (cfg_p, w_p) if not p.exists()]
+        if missing:
+            raise DetectorError(f"{folder}: miniowl weights folder is missing {', '.join(missing)} (train them with `moo train-detector`)")
+        cfg = json.loads(cfg_p.read_text())
+        if cfg.get("format_version") != FORMAT_VERSION:
+            raise DetectorError(f"{cfg_p}: miniowl format version {cfg.get('format_version')}, this openmoo reads {FORMAT_VERSION}")
+        model = MiniOwl(**cfg["model"])
+        try:
+            model.load_state_dict(load_file(str(w_p)))
+        except RuntimeError as e:
+            raise DetectorError(f"{folder}: weights do not match the config ({str(e).splitlines()[0]})") from None
+        return cls(model, cfg, cfg.get("threshold", 0.0) if threshold is None else threshold)
+
+    def _query_vectors(self, image_size: int, queries: list[Query]) -> torch.Tensor:
+        from openmoo.text import TextEncoder
+
+        texts = [strip_prompt(q) for q in queries if isinstance(q, str)]
+        new = [t for t in dict.fromkeys(texts) if t not in self._text]
+        if new:
+            emb = torch.from_numpy(TextEncoder.shared().embed(new))
+            with torch.no_grad():
+                for t, v in zip(new, self.model.embed_text(emb)):
+                    self._text[t] = v
+        vecs = []
+        for q in queries:
+            vecs.append(self._text[strip_prompt(q)] if isinstance(q, str) else self.embed_image_query(q.image, image_size))
+        return torch.stack(vecs)
+
+    @torch.no_grad()
+    def embed_image_query(self, crop: np.ndarray, image_size: int = 128) -> torch.Tensor:
+        """Mean class embedding of the patches the exemplar covers (see :func:`exemplar_canvas`)."""
+        canvas, weight = exemplar_canvas(crop, image_size, self.model_grid(image_size))
+        feats = self.model.image_features(torch.from_numpy(canvas).permute(2, 0, 1)[None].float())
+        return image_query_vector(feats["emb"], torch.from_numpy(weight)[None])[0]
+
+    def model_grid(self, image_size: int) -> int:
+        return image_size // 8
+
+    @torch.no_grad()
+    def detect(self, image: np.ndarray, queries: list[Query], top_k: int = 5) -> list[QueryResult]:
+        check_image(image)
+        check_queries(queries)
+        h, w = image.shape[:2]
+        size = int(self.config.get("image_size", 128))
+        x = image
+        if (h, w) != (size, size):  # the detector works at its training resolution; boxes come back in the input's pixels
+            from PIL import Image
+
+            x = np.array(Image.fromarray(image).resize((size, size), Image.BILINEAR))
+        with torch.autocast("cpu", dtype=torch.bfloat16, enabled=self.bf16):
+            feats = self.model.image_features(torch.from_numpy(np.array(x, copy=True)).permute(2, 0, 1)[None].float())
+        q = self._query_vectors(size, queries)
+        logits = self.model.logits(feats, q[None])[0]  # (Q, P)
+        boxes = cxcywh_to_xyxy(feats["box"][0]) * torch.tensor([w, h, w, h], dtype=torch.float32)
+        out = []
+        for k in range(len(queries)):
+            r = QueryResult(k)
+            order = torch.argsort(logits[k], descending=True)[:top_k]
+            for p in order.tolist():
+                if logits[k, p] > self.threshold:
+                    r.detections.append(Detection(tuple(float(v) for v in boxes[p].tolist()), float(torch.sigmoid(logits[k, p]))))
+            out.append(r)
+        return out

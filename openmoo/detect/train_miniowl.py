@@ -1,0 +1,235 @@
+"""`moo train-detector`: train miniowl on freshly rendered scenes of the catalog.
+
+    moo train-detector --minutes 20 --out openmoo/detect/weights/miniowl
+
+Scenes have 2-6 catalog objects (never the held-out ones), random table textures, lighting and
+hand position; one render worker feeds the training process. Per image: up to 4 present objects
+queried with a training description (the catalog's, minus the held-out paraphrase, plus
+template phrasings from ``heldout.training_phrasings``), 8 absent objects as negatives. Loss (as in the field
+notes' prototype): focal loss over query-patch pairs (patches on the object are positives; 8 absent
+objects per image as negatives, half sharing a category or colour with a present one), a softmax
+cross-entropy over patches towards the patch at the object's centre, and L1 + GIoU on the
+boxes of the object's patches. bf16 autocast, EMA weights.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+from openmoo.catalog import load_catalog
+from openmoo.detect.heldout import HELDOUT_OBJECTS, HELDOUT_PARAPHRASE, training_phrasings
+from openmoo.detect.miniowl import FORMAT_VERSION, MiniOwl, cxcywh_to_xyxy, exemplar_canvas, image_query_vector
+
+from openmoo.detect.scenes import MIN_PIXELS, crop, render_scene
+
+
+class SceneStream(torch.utils.data.IterableDataset):
+    """Endless training samples: image, per-query text-embedding index, per-query patch targets."""
+
+    def __init__(self, obj_ids: list[str], desc_index: dict, seed: int, grid: int = 16, image_size: int = 128,
+                 pos_per_image: int = 4, neg_per_image: int = 8, image_query_share: float = 0.25):
+        self.obj_ids, self.desc_index, self.seed = obj_ids, desc_index, seed
+        self.image_query_share = image_query_share
+        self.grid, self.image_size, self.pos, self.neg = grid, image_size, pos_per_image, neg_per_image
+
+    def __iter__(self):
+        import os
+
+        os.environ.setdefault("LP_NUM_THREADS", "1")
+        info = torch.utils.data.get_worker_info()
+        rng = np.random.default_rng([self.seed, info.id if info else 0])
+        cat = load_catalog()
+        objs = [cat.get(i) for i in self.obj_ids]
+        g, s, q_total = self.grid, self.image_size, self.pos + self.neg
+        while True:
+            rgb, seg, scene = render_scene(objs, rng, s)
+            q_emb = np.full(q_total, -1, np.int64)
+            inside = np.zeros((q_total, g * g), np.float32)
+            centre = np.full(q_total, -1, np.int64)
+            box = np.zeros((q_total, 4), np.float32)
+            k = 0
+            visible = [i for i in range(len(scene)) if (seg == i).sum() >= MIN_PIXELS]
+            first_pos = -1
+            for i in rng.permutation(visible)[: self.pos]:
+                first_pos = i if first_pos < 0 else first_pos
+                o = scene[i]
+                d = self.desc_index[o.id][rng.integers(len(self.desc_index[o.id]))]
+                ys, xs = np.nonzero(seg == i)
+                on = np.zeros((g, g), np.float32)
+                on[ys * g // s, xs * g // s] = 1
+                q_emb[k], inside[k] = d, on.reshape(-1)
+                cy, cx = (ys.min() + ys.max() + 1) / 2, (xs.min() + xs.max() + 1) / 2
+                centre[k] = int(cy * g // s) * g + int(cx * g // s)
+                if on.reshape(-1)[centre[k]] == 0:  # centre off the object (e.g. a banana's arc): nearest patch on it
+                    pys, pxs = np.nonzero(on)
+                    j = np.argmin((pys - cy * g / s) ** 2 + (pxs - cx * g / s) ** 2)
+                    centre[k] = pys[j] * g + pxs[j]
+                box[k] = [(xs.min() + xs.max() + 1) / 2 / s, cy / s, (xs.max() + 1 - xs.min()) / s, (ys.max() + 1 - ys.min()) / s]
+                k += 1
+            present = {o.id for o in scene}
+            cats, colours = {o.category for o in scene}, {o.color for o in scene}
+            absent = [j for j in rng.permutation(len(objs)) if objs[j].id not in present]
+            hard = [j for j in absent if objs[j].category in cats or objs[j].color in colours]  # attribute binding
+            absent = hard[: (q_total - k) // 2] + [j for j in absent if j not in hard[: (q_total - k) // 2]]
+            for j in absent[: q_total - k]:
+                o = objs[j]
+                q_emb[k] = self.desc_index[o.id][rng.integers(len(self.desc_index[o.id]))]
+                k += 1
+            # query slot 0 becomes an image query (an exemplar crop of that object) for a share of images
+            use_crop = k > 0 and q_emb[0] >= 0 and rng.random() < self.image_query_share
+            ex_canvas, ex_weight = exemplar_canvas(crop(rgb, seg, int(first_pos)), s, g) if use_crop else (np.zeros((s, s, 3), np.uint8), np.zeros(g * g, np.float32))
+            yield {"rgb": torch.from_numpy(rgb).permute(2, 0, 1).contiguous(), "q": torch.from_numpy(q_emb),
+                   "exemplar": torch.from_numpy(ex_canvas).permute(2, 0, 1).contiguous(), "exemplar_weight": torch.from_numpy(ex_weight),
+                   "use_exemplar": torch.tensor(bool(use_crop)),
+                   "inside": torch.from_numpy(inside), "centre": torch.from_numpy(centre), "box": torch.from_numpy(box)}
+
+
+def giou(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+    """Generalised IoU of xyxy boxes (..., 4)."""
+    lt, rb = torch.max(a[..., :2], b[..., :2]), torch.min(a[..., 2:], b[..., 2:])
+    inter = (rb - lt).clamp(min=0).prod(-1)
+    area = lambda x: (x[..., 2:] - x[..., :2]).clamp(min=0).prod(-1)  # noqa: E731
+    union = area(a) + area(b) - inter
+    iou = inter / union.clamp(min=1e-9)
+    hull = (torch.max(a[..., 2:], b[..., 2:]) - torch.min(a[..., :2], b[..., :2])).clamp(min=0).prod(-1)
+    return iou - (hull - union) / hull.clamp(min=1e-9)
+
+
+def loss_fn(model: MiniOwl, batch: dict, text_table: torch.Tensor) -> dict:
+    feats = model.image_features(batch["rgb"].float())
+    q = model.embed_text(text_table[batch["q"].clamp(min=0)])  # (N, Q, E)
+    use = batch["use_exemplar"]
+    if use.any():  # image queries from the same tower, trained with the same targets
+        ex = model.image_features(batch["exemplar"][use].float())
+        q = q.float().clone()
+        q[use, 0] = image_query_vector(ex["emb"], batch["exemplar_weight"][use])
+    logits = model.logits(feats, q).float()  # (N, Q, P)
+    target = batch["inside"]
+    p = torch.sigmoid(logits)
+    ce = F.binary_cross_entropy_with_logits(logits, target, reduction="none")
+    focal = (ce * ((1 - p) * target + p * (1 - target)) ** 2).sum() / max(1.0, float(target.sum()))
+    pos = batch["centre"] >= 0
+    soft = F.cross_entropy(logits[pos], batch["centre"][pos]) if pos.any() else logits.sum() * 0
+    # boxes: every patch on an object predicts that object's box
+    n, qn, pn = target.shape
+    pred = feats["box"][:, None].expand(n, qn, pn, 4)
+    gt = batch["box"][:, :, None].expand(n, qn, pn, 4)
+    w = target
+    l1 = (F.l1_loss(pred, gt, reduction="none").sum(-1) * w).sum() / w.sum().clamp(min=1)
+    g = ((1 - giou(cxcywh_to_xyxy(pred), cxcywh_to_xyxy(gt))) * w).sum() / w.sum().clamp(min=1)
+    total = focal + soft + 5 * l1 + 2 * g
+    with torch.no_grad():
+        hit = (logits[pos].argmax(-1)[:, None] == torch.arange(pn)[None]) & (target[pos] > 0)
+        top1 = hit.any(-1).float().mean() if pos.any() else torch.tensor(0.0)
+    return {"loss": total, "focal": focal, "softmax": soft, "l1": l1, "giou": g, "top1": top1}
+
+
+def training_descriptions(catalog) -> tuple[list[str], dict[str, list[int]]]:
+    """All trainable description strings and, per trainable object, indices into them."""
+    texts: list[str] = []
+    index: dict[str, list[int]] = {}
+    pos: dict[str, int] = {}
+    for o in catalog:
+        if o.id in HELDOUT_OBJECTS:
+            continue
+        ids = []
+        trained = [d for k, d in enumerate(o.descriptions) if k != HELDOUT_PARAPHRASE] + training_phrasings(o)
+        for d in trained:
+            if d not in pos:
+                pos[d] = len(texts)
+                texts.append(d)
+            ids.append(pos[d])
+        index[o.id] = ids
+    return texts, index
+
+
+def train(args: argparse.Namespace) -> Path:
+    from safetensors.torch import save_file
+    from tqdm import tqdm
+
+    from openmoo.text import TextEncoder
+
+    torch.manual_seed(args.seed)
+    if args.threads:
+        torch.set_num_threads(args.threads)
+    cat = load_catalog()
+    texts, index = training_descriptions(cat)
+    text_table = torch.from_numpy(TextEncoder.shared().embed(texts))
+    model = MiniOwl()
+    ema = MiniOwl()
+    ema.load_state_dict(model.state_dict())
+    opt = torch.optim.AdamW(model.parameters(), lr=args.lr, weight_decay=0.01)
+    stream = SceneStream(list(index), index, args.seed)
+    loader = torch.utils.data.DataLoader(stream, batch_size=args.batch, num_workers=args.render_workers, prefetch_factor=4 if args.render_workers else None)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    log = open(out / "metrics.csv", "w")
+    log.write("step,images,seconds,loss,focal,softmax,l1,giou,top1\n")
+    t0 = time.perf_counter()
+    deadline = t0 + args.minutes * 60
+    step, images = 0, 0
+    bar = tqdm(desc="train-detector", unit="step", total=args.steps or None)
+    it = iter(loader)
+    while (args.steps and step < args.steps) or (not args.steps and time.perf_counter() < deadline):
+        batch = next(it)
+        lr = args.lr * min(1.0, (step + 1) / 200)
+        for gr in opt.param_groups:
+            gr["lr"] = lr
+        with torch.autocast("cpu", dtype=torch.bfloat16, enabled=args.bf16):
+            res = loss_fn(model, batch, text_table)
+        opt.zero_grad(set_to_none=True)
+        res["loss"].backward()
+        torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
+        opt.step()
+        with torch.no_grad():
+            d = min(args.ema, (step + 1) / (step + 10))
+            for pe, pm in zip(ema.parameters(), model.parameters()):
+                pe.mul_(d).add_(pm.detach(), alpha=1 - d)
+            for be, bm in zip(ema.buffers(), model.buffers()):
+                be.copy_(bm)
+        step += 1
+        images += len(batch["rgb"])
+        bar.update()
+        bar.set_postfix(loss=f"{res['loss'].item():.3f}", top1=f"{res['top1'].item():.2f}", img_s=f"{images / (time.perf_counter() - t0):.0f}")
+        if step % 20 == 0:
+            log.write(f"{step},{images},{time.perf_counter() - t0:.1f}," + ",".join(f"{res[k].item():.4f}" for k in ("loss", "focal", "softmax", "l1", "giou", "top1")) + "\n")
+            log.flush()
+    bar.close()
+    log.close()
+    seconds = time.perf_counter() - t0
+    state = {k: v.detach().contiguous() for k, v in ema.state_dict().items()}
+    save_file(state, str(out / "model.safetensors"))
+    cfg = {
+        "format_version": FORMAT_VERSION,
+        "version": "1",
+        "model": {"width": 128, "embed": 128, "text_dim": 384},
+        "threshold": 0.0,
+        "heldout_objects": list(HELDOUT_OBJECTS),
+        "heldout_paraphrase_index": HELDOUT_PARAPHRASE,
+        "train": {"command": "moo train-detector " + " ".join(sys.argv[2:]) if len(sys.argv) > 2 else "moo train-detector",
+                  "steps": step, "images": images, "seconds": round(seconds, 1), "batch": args.batch, "lr": args.lr,
+                  "bf16": args.bf16, "seed": args.seed, "trained_on": "CPU, 2 cores" if not torch.cuda.is_available() else "GPU"},
+    }
+    (out / "config.json").write_text(json.dumps(cfg, indent=1))
+    return out
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--out", default="openmoo/detect/weights/miniowl")
+    p.add_argument("--minutes", type=float, default=20.0, help="wall-clock budget (ignored with --steps)")
+    p.add_argument("--steps", type=int, default=0)
+    p.add_argument("--batch", type=int, default=32)
+    p.add_argument("--lr", type=float, default=2e-3)
+    p.add_argument("--ema", type=float, default=0.995)
+    p.add_argument("--bf16", action=argparse.BooleanOptionalAction, default=True)
+    p.add_argument("--render-workers", type=int, default=1)
+    p.add_argument("--threads", type=int, default=1, help="torch threads for the training process")
+    p.add_argument("--seed", type=int, default=0)

@@ -1,0 +1,159 @@
+import time
+
+import numpy as np
+import pytest
+
+from openmoo.catalog import load_catalog
+from openmoo.detect import DetectorError, ImageQuery, OracleDetector, first_frame_boxes, make_detector
+from openmoo.detect.heldout import COLOUR_SYNONYMS, HELDOUT_OBJECTS, NOUN_SYNONYMS
+from openmoo.mask import ObjectNotFound, displace_box, render_box_mask, render_gaussian_mask, render_mask, render_segmentation_mask
+
+
+def _check_contract(results, n_queries, w, h):
+    assert [r.query for r in results] == list(range(n_queries))
+    for r in results:
+        scores = [d.score for d in r.detections]
+        assert scores == sorted(scores, reverse=True)
+        assert r.found == bool(r.detections)
+        for d in r.detections:
+            x0, y0, x1, y1 = d.box_xyxy
+            assert 0 <= x0 <= x1 <= w and 0 <= y0 <= y1 <= h
+
+
+# ------------------------------------------------------------------ masks
+def test_dot_mask_values_and_positions():
+    m = render_mask([(10, 20, 30, 40), (100, 100, 110, 120)], size=128, image_size=128)
+    assert m[30, 20] == 1.0 and m[110, 105] == 0.5 and m.sum() == 1.5 and m.dtype == np.float32
+    half = render_mask([(10, 20, 30, 40)], size=64, image_size=128)
+    assert half[15, 10] == 1.0
+
+
+def test_mask_refuses_a_missing_object():
+    with pytest.raises(ObjectNotFound, match="blue bowl"):
+        render_mask([(0, 0, 4, 4), None], names=["red can", "blue bowl"])
+
+
+def test_alternative_masks():
+    b = [(10, 10, 20, 30)]
+    assert render_box_mask(b).sum() == 10 * 20
+    g = render_gaussian_mask(b, sigma=2)
+    assert g.max() == pytest.approx(1.0, abs=0.05) and np.unravel_index(g.argmax(), g.shape) == (20, 15)
+    seg = np.full((128, 128), -1)
+    seg[5:9, 5:9] = 0
+    assert render_segmentation_mask(seg, [0]).sum() == 16
+    rng = np.random.default_rng(0)
+    hit = seg == 0
+    x, y, _, _ = displace_box((5, 5, 9, 9), hit, "on_object", rng)
+    assert hit[int(y), int(x)]
+    for mode, lo, hi in (("near", 2, 17), ("far", 17, 40)):
+        x, y, _, _ = displace_box((5, 5, 9, 9), hit, mode, rng)
+        assert lo <= np.hypot(x - 7, y - 7) <= hi
+
+
+# ------------------------------------------------------------------ oracle
+def test_oracle_contract_and_not_found():
+    seg = np.full((64, 64), -1)
+    seg[10:20, 30:40] = 0
+    seg[40:50, 5:15] = 1
+    det = OracleDetector(seg, {0: ["red soda can", "red can of soda"], 1: ["blue bowl"], 2: ["hidden thing"]})
+    img = np.zeros((64, 64, 3), np.uint8)
+    res = det.detect(img, ["An image of a red can of soda", "blue bowl", "hidden thing", "purple eggplant"])
+    _check_contract(res, 4, 64, 64)
+    assert res[0].best.box_xyxy == (30, 10, 40, 20) and res[1].best.centre == (10, 45)
+    assert not res[2].found and not res[3].found
+    assert first_frame_boxes("oracle", img, ["a", "b"], seg=seg)[1] == (5.0, 40.0, 15.0, 50.0)
+
+
+def test_bad_inputs():
+    det = OracleDetector(np.zeros((8, 8)), {0: ["x"]})
+    with pytest.raises(DetectorError, match="uint8"):
+        det.detect(np.zeros((8, 8, 3), np.float32), ["x"])
+    with pytest.raises(DetectorError, match=r"\(H, W, 3\)"):
+        det.detect(np.zeros((8, 8), np.uint8), ["x"])
+    with pytest.raises(DetectorError, match="empty"):
+        det.detect(np.zeros((8, 8, 3), np.uint8), ["  "])
+    with pytest.raises(DetectorError, match="longer than"):
+        det.detect(np.zeros((8, 8, 3), np.uint8), ["x" * 500])
+    with pytest.raises(DetectorError, match="a list"):
+        det.detect(np.zeros((8, 8, 3), np.uint8), "x")
+    with pytest.raises(DetectorError, match="unknown detector 'yolo'"):
+        make_detector("yolo")
+
+
+# ------------------------------------------------------------------ OWL-ViT (tiny random config, offline tokenizer)
+@pytest.fixture(scope="module")
+def tiny_owl(tmp_path_factory):
+    import torch
+    from transformers import CLIPTokenizer, OwlViTConfig, OwlViTForObjectDetection, OwlViTProcessor
+
+    # A character-level byte-BPE vocabulary (no merges), built here: no download needed.
+    printable = [b for b in range(256) if chr(b).isprintable() and not chr(b).isspace()]
+    chars = [chr(b) for b in printable] + [chr(256 + k) for k in range(256 - len(printable))]
+    vocab = {c: i for i, c in enumerate(chars + [c + "</w>" for c in chars] + ["<|startoftext|>", "<|endoftext|>"])}
+    tok = CLIPTokenizer(vocab=vocab, merges=[], pad_token="!", model_max_length=16)
+    from transformers import OwlViTImageProcessor
+
+    proc = OwlViTProcessor(OwlViTImageProcessor(size={"height": 64, "width": 64}, crop_size={"height": 64, "width": 64}), tok)
+    cfg = OwlViTConfig(
+        text_config=dict(vocab_size=len(vocab), hidden_size=32, intermediate_size=37, num_hidden_layers=2, num_attention_heads=2,
+                         max_position_embeddings=16, bos_token_id=vocab["<|startoftext|>"], eos_token_id=vocab["<|endoftext|>"],
+                         pad_token_id=vocab["!"]),
+        vision_config=dict(hidden_size=32, intermediate_size=37, num_hidden_layers=2, num_attention_heads=2, image_size=64, patch_size=16),
+        projection_dim=32,
+    )
+    torch.manual_seed(0)
+    from openmoo.detect.owlvit import OwlViTDetector
+
+    return OwlViTDetector(model_obj=OwlViTForObjectDetection(cfg), processor=proc, threshold=0.0, bf16=False)
+
+
+def test_owlvit_text_and_image_queries(tiny_owl):
+    img = np.random.default_rng(0).integers(0, 256, (96, 80, 3), dtype=np.uint8)
+    res = tiny_owl.detect(img, ["An image of a red soda can", ImageQuery(img[10:40, 10:40]), "blue bowl"])
+    _check_contract(res, 3, 80, 96)
+    assert res[0].found and res[1].found and res[2].found  # threshold 0: random weights still rank boxes
+
+
+def test_owlvit_offline_without_weights_fails_fast_and_says_how():
+    from openmoo.detect.owlvit import OwlViTDetector
+
+    t = time.time()
+    with pytest.raises(DetectorError, match="not available here.*huggingface-cli download"):
+        OwlViTDetector("google/owlvit-base-patch32-not-cached")
+    assert time.time() - t < 10
+
+
+# ------------------------------------------------------------------ miniowl (the shipped weights)
+def test_heldout_vocabulary_never_appears_in_training_descriptions():
+    words = {w for o in load_catalog() for d in o.descriptions for w in d.split()}
+    for syns in COLOUR_SYNONYMS.values():
+        assert not set(syns) & words
+    for syn in NOUN_SYNONYMS.values():
+        assert not set(syn.split()) <= words
+    assert len(HELDOUT_OBJECTS) >= 10 and all(load_catalog().get(o) for o in HELDOUT_OBJECTS)
+
+
+def test_miniowl_shipped_weights_find_objects_in_rendered_scenes():
+    from openmoo.detect.scenes import render_scene
+    from openmoo.instruction import detector_prompt
+
+    det = make_detector("miniowl")
+    cat = load_catalog()
+    rng = np.random.default_rng(123)
+    hits = 0
+    targets = ["red soda can", "yellow banana", "purple eggplant", "blue plastic bowl", "green tennis ball", "white mug"]
+    for name in targets:
+        rgb, seg, scene = render_scene(list(cat), rng, first=cat.get(name), n_range=(3, 4))
+        res = det.detect(rgb, [detector_prompt(name), detector_prompt("pink teddy bear")])
+        _check_contract(res, 2, 128, 128)
+        if res[0].found:
+            x, y = res[0].best.centre
+            hits += int(seg[int(y), int(x)] == 0)
+    assert hits >= len(targets) - 1, hits
+
+
+def test_miniowl_weights_folder_errors(tmp_path):
+    from openmoo.detect.miniowl import MiniOwlDetector
+
+    with pytest.raises(DetectorError, match="missing config.json, model.safetensors"):
+        MiniOwlDetector.load(tmp_path)
