@@ -9,6 +9,9 @@
     moo dataset stats data/paper        # counts per skill/object + a bar chart PNG
     moo dataset show data/paper --episode 3 --out ep3.gif
     moo dataset check data/paper        # every bad episode, by file
+    moo detect frame.png "red soda can" --out boxes.png
+    moo train --data data/paper --policy moo --out runs/moo
+    moo eval --policy runs/moo --skills pick --episodes 20
 """
 
 from __future__ import annotations
