@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from openmoo.data.dataset import Dataset
+from openmoo.data.dataset import Dataset, window_indices
 from openmoo.instruction import parse
 from openmoo.mask import ObjectNotFound, render_mask
 from openmoo.policy import load_policy, make_policy, preset, save_policy
@@ -88,9 +88,8 @@ class WindowSource(torch.utils.data.IterableDataset):
                 if len(frames) > self.cache_episodes:
                     frames.popitem(last=False)
             frames.move_to_end(i)
-            idx = np.arange(t - self.history + 1, t + 1)
-            valid = idx >= 0
-            idx = np.clip(idx, 0, None)
+            idx, pad = window_indices(t, self.history)
+            valid = ~pad
             rgb, mask = frames[i][idx], self.masks[i]
             if self.augment:
                 rgb, mask = augment(rgb, mask, rng)

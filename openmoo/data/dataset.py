@@ -18,6 +18,12 @@ import numpy as np
 from openmoo.data.format import EPISODE_DIR, FORMAT_VERSION, DatasetError, EpisodeFile
 
 
+def window_indices(t: int, history: int) -> tuple[np.ndarray, np.ndarray]:
+    """Frame indices of the window ending at step t, padded with 0 at the episode start, and which slots are padding."""
+    idx = np.arange(t - history + 1, t + 1)
+    return np.clip(idx, 0, None), idx < 0
+
+
 class Dataset:
     def __init__(self, root: str | Path, include_failures: bool = False):
         self.root = Path(root)
@@ -60,11 +66,9 @@ class Dataset:
         At the start of an episode the window is padded by repeating frame 0 and its proprio;
         ``pad`` is True for padded slots (their actions repeat step 0's and should not be trained on)."""
         ep = self.episode(i)
-        idx = np.arange(t - history + 1, t + 1)
-        pad = idx < 0
-        idx = np.clip(idx, 0, None)
-        frames = {}
-        rgb = np.stack([frames.setdefault(j, ep.rgb(int(j))) for j in idx])
+        idx, pad = window_indices(t, history)
+        decoded = {int(j): ep.rgb(int(j)) for j in np.unique(idx)}  # padding repeats frame 0: decode it once
+        rgb = np.stack([decoded[int(j)] for j in idx])
         return {
             "rgb": rgb,  # (history, H, W, 3) uint8
             "proprio": ep.array("proprio")[idx],  # (history, 8)
