@@ -3,7 +3,7 @@
     moo catalog                         # objects with their splits (the paper's Table 1)
     moo catalog --json                  # the same as JSON
     moo catalog --sheet sheet.png       # a picture of every object with its name
-    moo run "pick red soda can" --video out/run.mp4
+    moo run "pick purple eggplant" --video out/run.mp4   # shipped MOO policy + miniowl detector
     moo bench-expert --episodes 100 --workers 2
     moo collect --out data/paper --mix paper --episodes 5000 --workers 2
     moo dataset stats data/paper        # counts per skill/object + a bar chart PNG
@@ -11,7 +11,7 @@
     moo dataset check data/paper        # every bad episode, by file
     moo detect frame.png "red soda can" --out boxes.png
     moo train --data data/paper --policy moo --out runs/moo
-    moo eval --policy runs/moo --skills pick --episodes 20
+    moo eval --policy moo --policy rt1 --skills all --episodes 50 --workers 2 --out results/main
 """
 
 from __future__ import annotations
@@ -50,15 +50,19 @@ def _catalog(args) -> int:
 def _run(args) -> int:
     from openmoo.rollout import run_instruction
 
-    res = run_instruction(args.instruction, policy=args.policy, seed=args.seed, distractors=args.scene_objects,
+    res = run_instruction(args.instruction, policy=args.policy, detector=args.detector, seed=args.seed, distractors=args.scene_objects,
                           variant=args.variant, video=args.video, catalog_files=tuple(args.catalog))
     if args.json:
         print(json.dumps(res, indent=1))
     else:
         print(f"{res['instruction']!r} with {res['policy']}: {'SUCCESS' if res['success'] else 'FAILURE'} "
               f"after {res['steps']} steps ({res['reason']})")
+        for name, box in res.get("detections", {}).items():
+            print(f"  {args.detector}: {name!r} {'not found' if box is None else f'box {box}'}")
         if "video" in res:
             print(f"video: {res['video']}  first frame: {res['first_frame']}")
+        elif "first_frame" in res:
+            print(f"first frame: {res['first_frame']}")
     return 0 if res["success"] else 1
 
 
@@ -151,33 +155,26 @@ def _train_detector(args) -> int:
 
 def _detect(args) -> int:
     import numpy as np
-    from PIL import Image, ImageDraw
+    from PIL import Image
 
     from openmoo.detect import make_detector
     from openmoo.instruction import detector_prompt
-    from openmoo.mask import VALUES
+    from openmoo.video import draw_detections
 
     image = np.asarray(Image.open(args.image).convert("RGB"))
     kw = {"path": args.weights} if args.weights and args.detector == "miniowl" else ({"model": args.weights} if args.weights else {})
     det = make_detector(args.detector, **kw)
     results = det.detect(image, [detector_prompt(d) for d in args.descriptions])
     scale = max(1, 384 // image.shape[0])
-    im = Image.fromarray(image).resize((image.shape[1] * scale, image.shape[0] * scale), Image.NEAREST)
-    draw = ImageDraw.Draw(im)
-    colours = [(255, 40, 40), (40, 120, 255)]
-    for k, (d, r) in enumerate(zip(args.descriptions, results)):
-        if not r.found:
+    for d, r in zip(args.descriptions, results):
+        if r.found:
+            b = r.best
+            print(f"{d!r}: box {tuple(round(v, 1) for v in b.box_xyxy)} score {b.score:.3f}")
+        else:
             print(f"{d!r}: not found")
-            continue
-        b = r.best
-        x0, y0, x1, y1 = (v * scale for v in b.box_xyxy)
-        c = colours[k % 2]
-        draw.rectangle([x0, y0, x1, y1], outline=c, width=2)
-        cx, cy = b.centre
-        rad = 3 if k < len(VALUES) else 2
-        draw.ellipse([cx * scale - rad, cy * scale - rad, cx * scale + rad, cy * scale + rad], fill=(255, 255, 255), outline=c)
-        draw.text((x0 + 2, max(0, y0 - 11)), f"{d} {b.score:.2f}", fill=c)
-        print(f"{d!r}: box {tuple(round(v, 1) for v in b.box_xyxy)} score {b.score:.3f} (mask value {VALUES[k] if k < 2 else '-'})")
+    boxes = [r.best.box_xyxy if r.found else None for r in results]
+    scores = [r.best.score if r.found else None for r in results]
+    im = Image.fromarray(draw_detections(image, boxes, args.descriptions, scale=scale, scores=scores))
     out = args.out or "detections.png"
     im.save(out)
     print(f"wrote {out}")
@@ -191,6 +188,18 @@ def _bench_detector(args) -> int:
     from openmoo.detect.bench import bench_detector, format_report, latency_ms, owlvit_b32_latency_ms
 
     dets = {n: make_detector(n) for n in args.detectors.split(",") if n}
+    if args.sweep:
+        from openmoo.detect.bench import threshold_sweep
+
+        thresholds = [float(t) for t in args.sweep.split(",")]
+        for n, d in dets.items():
+            rows = threshold_sweep(d, thresholds, args.scenes)
+            keys = [k for k in rows[0] if k != "threshold"]
+            print(f"{n} (current threshold {d.threshold}), calibration scenes\n| threshold (logit) | " + " | ".join(keys) + " |")
+            print("|---|" + "---|" * len(keys))
+            for r in rows:
+                print(f"| {r['threshold']:g} | " + " | ".join(f"{100 * r[k]:.1f} %" for k in keys) + " |")
+        return 0
     rep = bench_detector(dets, args.scenes)
     img = np.random.default_rng(0).integers(0, 256, (128, 128, 3), dtype=np.uint8)
     lat = {f"{n} (128x128, 2 queries, batch 1)": latency_ms(d, img, ["An image of a red soda can", "An image of a blue bowl"]) for n, d in dets.items()}
@@ -201,20 +210,32 @@ def _bench_detector(args) -> int:
 
 
 def _eval(args) -> int:
-    from openmoo.evaluate import evaluate
-    from openmoo.policy import load_policy
+    from openmoo.evaluate import ALL_SKILLS, ALL_SPLITS, evaluate_many, format_comparison, format_table, parse_list
 
-    policy = load_policy(args.policy)
-    skills, splits = args.skills.split(","), args.splits.split(",")
-    res = evaluate(policy, skills, splits, args.episodes, detector=args.detector)
+    skills = parse_list(args.skills, ALL_SKILLS, "skill")
+    splits = parse_list(args.splits, ALL_SPLITS + ("train",), "split")
+    res = evaluate_many(args.policy, skills, splits, args.episodes, args.out, detector=args.detector, variant=args.variant,
+                        workers=args.workers, seed=args.seed, videos=args.videos, resume=not args.no_resume)
     if args.json:
         print(json.dumps(res, indent=1))
         return 0
-    print("| skill | " + " | ".join(splits) + " |\n|---|" + "---|" * len(splits))
-    for sk in skills:
-        cells = [f"{res[f'{sk}/{sp}']['success']}/{res[f'{sk}/{sp}']['episodes']}" for sp in splits]
-        print(f"| {sk} | " + " | ".join(cells) + " |")
+    for s in res.values():
+        print(format_table(s, skills, splits) + "\n")
+    if len(res) > 1:
+        print(format_comparison(res, splits))
+    print(f"results: {args.out}")
     return 0
+
+
+def _learning_curve(args) -> int:
+    from openmoo.evaluate import ALL_SKILLS, ALL_SPLITS, learning_curve, parse_list
+
+    skills = parse_list(args.skills, ALL_SKILLS, "skill")
+    splits = parse_list(args.splits, ALL_SPLITS, "split")
+    curve = learning_curve(args.run, skills, splits, args.episodes, args.out, detector=args.detector, workers=args.workers, videos=0)
+    out = args.out or f"{args.run}/curve"
+    print(open(f"{out}/curve.md").read() + f"chart: {out}/curve.png")
+    return 0 if curve["points"] else 1
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -230,7 +251,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     r = sub.add_parser("run", help="run one instruction in the simulator and record a video")
     r.add_argument("instruction", help='e.g. "pick red soda can"')
-    r.add_argument("--policy", default="expert")
+    r.add_argument("--policy", default="moo", help="moo (shipped, default), rt1, vima_like, a checkpoint folder, or expert")
+    r.add_argument("--detector", default="miniowl", help="miniowl (shipped, default), oracle, owlvit, owlv2")
     r.add_argument("--seed", type=int, default=0)
     r.add_argument("--scene-objects", nargs="+", metavar="OBJ", help="distractors to put in the scene")
     r.add_argument("--variant", default="default", help="scene variant (table texture, environment)")
@@ -289,14 +311,31 @@ def build_parser() -> argparse.ArgumentParser:
     detector_arguments(td)
     td.set_defaults(fn=_train_detector)
 
-    ev = sub.add_parser("eval", help="closed-loop success of a policy checkpoint per skill x split")
-    ev.add_argument("--policy", required=True, metavar="DIR", help="checkpoint folder (config.json + model.safetensors)")
-    ev.add_argument("--skills", default="pick")
+    ev = sub.add_parser("eval", help="closed-loop success per skill x split, tables, chart, videos (parallel, resumable)")
+    ev.add_argument("--policy", action="append", required=True, metavar="NAME|DIR",
+                    help="shipped policy (moo, rt1, vima_like), a checkpoint folder, or expert; repeat to compare")
+    ev.add_argument("--skills", default="all", help="comma-separated skills or all")
     ev.add_argument("--splits", default="seen,unseen_object,unseen_category")
-    ev.add_argument("--episodes", type=int, default=20, help="episodes per skill x split")
-    ev.add_argument("--detector", default="oracle")
+    ev.add_argument("--episodes", type=int, default=50, help="episodes per skill x split")
+    ev.add_argument("--workers", type=int, default=1)
+    ev.add_argument("--detector", default="miniowl", help="miniowl | oracle | owlvit | owlv2")
+    ev.add_argument("--variant", default="default", help="robustness variant: table_checker, dark_room, open_world_objects, ...")
+    ev.add_argument("--seed", type=int, default=2_000_000, help="first evaluation seed (collection seeds start at 0)")
+    ev.add_argument("--videos", type=int, default=1, help="videos of successes and of failures per cell and worker")
+    ev.add_argument("--out", default="results/eval", metavar="DIR")
+    ev.add_argument("--no-resume", action="store_true", help="start over instead of continuing an interrupted run in --out")
     ev.add_argument("--json", action="store_true")
     ev.set_defaults(fn=_eval)
+
+    lc = sub.add_parser("learning-curve", help="closed-loop success of every kept checkpoint of a run against training minutes")
+    lc.add_argument("run", metavar="RUN", help="a `moo train --keep-every N` output folder")
+    lc.add_argument("--skills", default="pick")
+    lc.add_argument("--splits", default="seen")
+    lc.add_argument("--episodes", type=int, default=20)
+    lc.add_argument("--workers", type=int, default=1)
+    lc.add_argument("--detector", default="miniowl")
+    lc.add_argument("--out", metavar="DIR", help="default RUN/curve")
+    lc.set_defaults(fn=_learning_curve)
 
     dt = sub.add_parser("detect", help="detect described objects in an image; draw boxes and mask dots")
     dt.add_argument("image")
@@ -310,6 +349,7 @@ def build_parser() -> argparse.ArgumentParser:
     bdt.add_argument("--scenes", type=int, default=500)
     bdt.add_argument("--detectors", default="miniowl")
     bdt.add_argument("--no-owlvit-timing", action="store_true")
+    bdt.add_argument("--sweep", metavar="T1,T2,...", help="instead: hit/rejection rates per score threshold (logits) on calibration scenes")
     bdt.add_argument("--json", action="store_true")
     bdt.set_defaults(fn=_bench_detector)
 

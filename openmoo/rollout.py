@@ -1,11 +1,14 @@
 """Run one instruction in the simulator and record it: the main job behind `moo run`.
 
     from openmoo.rollout import run_instruction
-    result = run_instruction("pick red soda can", seed=0, video="out/run.mp4")
+    result = run_instruction("pick purple eggplant", seed=0, video="out/run.mp4")
     result["success"], result["reason"]
 
-Policies: ``expert`` (the scripted oracle, privileged state) is available now; learned policies
-plug in behind the same loop.
+The scene holds the named objects plus 2-4 distractors. The detector runs once on the first frame;
+its boxes become the mask (the paper's dots); the policy then acts until its terminate token or the
+skill's time limit, and the skill's success predicate gives the verdict. Policies: ``moo`` (the
+shipped MOO policy, the default), ``rt1``, ``vima_like``, a checkpoint folder, or ``expert`` (the
+scripted oracle, which reads privileged state and needs no detector).
 """
 
 from __future__ import annotations
@@ -14,11 +17,10 @@ from pathlib import Path
 
 from openmoo.catalog import load_catalog
 from openmoo.instruction import parse
+from openmoo.mask import ObjectNotFound, render_mask
 from openmoo.sim.env import TabletopEnv
 from openmoo.sim.expert import Expert
-from openmoo.video import caption, save_png, write_video
-
-POLICIES = ("expert",)
+from openmoo.video import caption, draw_detections, save_png, write_video
 
 
 def _split_of(spec) -> str:
@@ -27,7 +29,8 @@ def _split_of(spec) -> str:
 
 def run_instruction(
     text: str,
-    policy: str = "expert",
+    policy: str = "moo",
+    detector: str = "miniowl",
     seed: int = 0,
     distractors: list[str] | None = None,
     variant: str = "default",
@@ -35,42 +38,71 @@ def run_instruction(
     video_size: int = 320,
     catalog_files: tuple[str, ...] = (),
 ) -> dict:
-    if policy not in POLICIES:
-        raise ValueError(f"unknown policy {policy!r}; available: {', '.join(POLICIES)}")
+    from openmoo.detect import first_frame_boxes
+
     ins = parse(text)
     catalog = load_catalog(catalog_files)
     specs = [catalog.get(name) for name in ins.objects]
-    env = TabletopEnv(skill=ins.skill, split=_split_of(specs[0]), variant=variant, catalog=catalog)
+    agent = None if policy == "expert" else _load(policy)
+    size = 128 if agent is None else agent.config.image_size
+    env = TabletopEnv(skill=ins.skill, split=_split_of(specs[0]), variant=variant, catalog=catalog, image_size=size)
     options = {"objects": [s.id for s in specs]}
     if distractors:
         options["distractors"] = distractors
     obs, info = env.reset(seed=seed, options=options)
-    agent = Expert()
-    frames = []
+    names = [s.name for s in specs]
+    result = {"instruction": info["instruction"], "skill": ins.skill, "policy": policy, "seed": seed, "objects": info["objects"]}
+    label = policy if agent is None else f"{policy} + {detector}"
+    boxes = None
+    if agent is not None:
+        result["detector"] = detector
+        seg = env.render_seg() if detector == "oracle" else None
+        boxes = first_frame_boxes(detector, obs["rgb"], names, seg=seg)
+        result["detections"] = {n: (None if b is None else [round(float(v), 1) for v in b]) for n, b in zip(names, boxes)}
+    scale = video_size / size
     first = env.render_video_frame(video_size) if video else obs["rgb"]
-    while True:
+    annotated = draw_detections(first, [None if b is None else [v * scale for v in b] for b in boxes], names) if boxes is not None else first
+    try:
+        if agent is not None:
+            mask = render_mask(boxes, size, size, names) if agent.uses_mask else None
+            agent.reset(info["instruction"], mask)
+    except ObjectNotFound as e:
+        env.close()
+        result |= {"success": False, "reason": f"object not found: {e}", "steps": 0, "failure": "not_found", "not_found": True}
         if video:
-            frames.append(caption(env.render_video_frame(video_size), [info["instruction"], f"{policy}  step {info['steps']}"]))
-        step = agent.act(env)
-        obs, _, term, trunc, info = env.step({"action": step.action, "terminate": int(step.terminate)})
+            result["first_frame"] = str(save_png(Path(video).with_suffix(".png"), annotated))
+        return result
+    expert = Expert() if agent is None else None
+    frames = [caption(annotated, [info["instruction"], "detections and mask dots" if boxes is not None else label])] * (8 if boxes is not None else 1)
+    while True:
+        if video and info["steps"] > 0:
+            frames.append(caption(env.render_video_frame(video_size), [info["instruction"], f"{label}  step {info['steps']}"]))
+        if expert is not None:
+            step = expert.act(env)
+            action, terminate = step.action, step.terminate
+        else:
+            action, terminate = agent.act(obs)
+        obs, _, term, trunc, info = env.step({"action": action, "terminate": int(terminate)})
         if term or trunc:
             break
-    result = {
-        "instruction": info["instruction"],
-        "skill": ins.skill,
-        "policy": policy,
-        "seed": seed,
+    result |= {
         "success": bool(info["success"]),
         "reason": info["reason"],
         "steps": info["steps"],
-        "objects": info["objects"],
         "failure": info["failure"],
+        "not_found": False,
     }
     if video:
         verdict = f"{'SUCCESS' if result['success'] else 'FAILURE'}: {result['reason']}"
         final = caption(env.render_video_frame(video_size), [info["instruction"], verdict[:60]])
         frames += [final] * 10
         result["video"] = str(write_video(video, frames))
-        result["first_frame"] = str(save_png(Path(video).with_suffix(".png"), first))
+        result["first_frame"] = str(save_png(Path(video).with_suffix(".png"), annotated))
     env.close()
     return result
+
+
+def _load(policy: str):
+    from openmoo.policy import load_named
+
+    return load_named(policy)

@@ -62,45 +62,45 @@ def episode_masks(ds: Dataset, detector: str, size: int) -> list[np.ndarray | No
 
 # ------------------------------------------------------------------------------ windows
 class WindowSource(torch.utils.data.IterableDataset):
-    """Endless random training windows: (episode, step) uniform over steps of usable episodes."""
+    """Endless random training windows: (episode, step) uniform over steps of usable episodes.
 
-    def __init__(self, root: str, history: int, masks: list, langs: np.ndarray, seed: int, augment: bool, cache_episodes: int = 256):
+    Frames come from the dataset's decoded frame store (``Dataset.frame_store``), labels from
+    arrays held in memory, so a window costs an index, not six PNG decodes."""
+
+    def __init__(self, root: str, history: int, masks: list, langs: np.ndarray, seed: int, augment: bool):
         self.root, self.history, self.masks, self.langs = root, history, masks, langs
-        self.seed, self.augment, self.cache_episodes = seed, augment, cache_episodes
+        self.seed, self.augment = seed, augment
 
     def __iter__(self):
         from openmoo.policy.tokenizer import ActionTokenizer
 
         ds = Dataset(self.root)
+        frames, offsets = ds.frame_store(progress=False)
         tok = ActionTokenizer()
+        labels = {k: np.concatenate([ds.episode(i).array(k) for i in range(len(ds))]) for k in ("proprio", "action", "terminate")}
+        labels["action"] = tok.encode(labels["action"])
+        labels["terminate"] = labels["terminate"].astype(np.int64)
         info = torch.utils.data.get_worker_info()
         rng = np.random.default_rng([self.seed, info.id if info else 0])
-        usable = [i for i in range(len(ds)) if self.masks[i] is not None]
-        lengths = np.array([ds.episode(i).steps for i in usable], dtype=float)
+        usable = np.array([i for i in range(len(ds)) if self.masks[i] is not None])
+        lengths = np.diff(offsets)[usable].astype(float)
         p = lengths / lengths.sum()
-        frames: OrderedDict = OrderedDict()  # decoded episodes, LRU
         while True:
-            i = usable[rng.choice(len(usable), p=p)]
-            ep = ds.episode(i)
-            t = int(rng.integers(ep.steps))
-            if i not in frames:
-                frames[i] = np.stack([ep.rgb(k) for k in range(ep.steps)])
-                if len(frames) > self.cache_episodes:
-                    frames.popitem(last=False)
-            frames.move_to_end(i)
+            i = int(usable[rng.choice(len(usable), p=p)])
+            t = int(rng.integers(offsets[i + 1] - offsets[i]))
             idx, pad = window_indices(t, self.history)
-            valid = ~pad
-            rgb, mask = frames[i][idx], self.masks[i]
+            rows = offsets[i] + idx
+            rgb, mask = frames[rows], self.masks[i]
             if self.augment:
                 rgb, mask = augment(rgb, mask, rng)
             yield {
                 "rgb": torch.from_numpy(np.ascontiguousarray(rgb)),
                 "mask": torch.from_numpy(mask),
                 "lang": torch.from_numpy(self.langs[i]),
-                "proprio": torch.from_numpy(ep.array("proprio")[idx]),
-                "action": torch.from_numpy(tok.encode(ep.array("action")[idx])),
-                "terminate": torch.from_numpy(ep.array("terminate")[idx].astype(np.int64)),
-                "valid": torch.from_numpy(valid),
+                "proprio": torch.from_numpy(labels["proprio"][rows]),
+                "action": torch.from_numpy(labels["action"][rows]),
+                "terminate": torch.from_numpy(labels["terminate"][rows]),
+                "valid": torch.from_numpy(~pad),
             }
 
 
@@ -171,6 +171,12 @@ def train(args: argparse.Namespace) -> Path:
         opt.load_state_dict(st["optimizer"])
         step = st["step"]
 
+    if rank == 0:
+        ds.frame_store()  # decode once, before the loader workers start reading it
+    if world > 1:
+        import torch.distributed as dist
+
+        dist.barrier()
     source = WindowSource(str(ds.root), cfg.history, masks, langs, args.seed + 1000 * rank + step, args.augment)
     loader = torch.utils.data.DataLoader(source, batch_size=args.batch, num_workers=args.loader_workers)
     metrics_path = out / "metrics.csv"
@@ -196,7 +202,7 @@ def train(args: argparse.Namespace) -> Path:
         if not policy.uses_mask:
             batch.pop("mask")
         with torch.autocast(device_type=device, dtype=torch.bfloat16, enabled=args.bf16):
-            res = model(batch)
+            res = model(batch, label_sigma=args.label_sigma)
         opt.zero_grad(set_to_none=True)
         res["loss"].backward()
         torch.nn.utils.clip_grad_norm_(policy.parameters(), 1.0)
@@ -217,6 +223,8 @@ def train(args: argparse.Namespace) -> Path:
                         writer.add_scalar(k, res[k].item(), step)
             if step % args.save_every == 0 or step == args.steps:
                 _save(policy, opt, step, out, args, ds, time.perf_counter() - t0)
+            if args.keep_every and step % args.keep_every == 0:  # for learning curves (moo learning-curve)
+                save_policy(policy, out / "checkpoints" / f"step-{step}", _meta(policy, step, args, ds, time.perf_counter() - t0))
     bar.close()
     if csv_f:
         csv_f.close()
@@ -227,20 +235,31 @@ def train(args: argparse.Namespace) -> Path:
     return out
 
 
-def _save(policy, opt, step: int, out: Path, args, ds: Dataset, seconds: float) -> None:
-    extra = {
-        "command": "moo train " + " ".join(sys.argv[1:]) if args.command is None else args.command,
+def _meta(policy, step: int, args, ds: Dataset, seconds: float) -> dict:
+    """What a checkpoint's config.json says about how it was made."""
+    return {
+        "command": args.recorded_command or _command_line(),
         "dataset": str(ds.root),
         "dataset_episodes": len(ds),
         "detector": args.detector if policy.uses_mask else None,
         "steps": step,
         "batch": args.batch,
+        "label_sigma": args.label_sigma,
+        "augment": args.augment,
         "train_seconds_this_run": round(seconds, 1),
     }
-    save_policy(policy, out, extra)
+
+
+def _save(policy, opt, step: int, out: Path, args, ds: Dataset, seconds: float) -> None:
+    save_policy(policy, out, _meta(policy, step, args, ds, seconds))
     tmp = out / "train_state.tmp"
     torch.save({"optimizer": opt.state_dict(), "step": step}, tmp)
     os.replace(tmp, out / "train_state.pt")
+
+
+def _command_line() -> str:
+    argv = sys.argv[1:]
+    return "moo train " + " ".join(argv[1:] if argv[:1] == ["train"] else argv)
 
 
 def _tensorboard(out: Path):
@@ -261,6 +280,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--batch", type=int, default=32)
     p.add_argument("--lr", type=float, default=1e-3)
     p.add_argument("--augment", action="store_true")
+    p.add_argument("--label-sigma", type=float, default=2.0, help="Gaussian soft action labels, in bins (0: one-hot cross-entropy)")
     p.add_argument("--bf16", action="store_true", help="bfloat16 autocast")
     p.add_argument("--threads", type=int, default=0, help="torch intra-op threads (0: torch's default)")
     p.add_argument("--loader-workers", type=int, default=1)
@@ -270,7 +290,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--cpu", action="store_true", help="train on the CPU even if a GPU is present")
     p.add_argument("--log-every", type=int, default=10)
     p.add_argument("--save-every", type=int, default=500)
-    p.add_argument("--command", default=None, help=argparse.SUPPRESS)
+    p.add_argument("--keep-every", type=int, default=0, help="also keep a copy every N steps under OUT/checkpoints/step-N")
+    p.add_argument("--recorded-command", default=None, help=argparse.SUPPRESS)
 
 
 def main(argv: list[str] | None = None) -> int:

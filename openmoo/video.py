@@ -22,6 +22,33 @@ def caption(frame: np.ndarray, lines: list[str], scale: int = 1) -> np.ndarray:
     return np.asarray(im)
 
 
+BOX_COLOURS = [(255, 40, 40), (40, 120, 255), (40, 200, 80), (230, 180, 30)]
+
+
+def draw_detections(frame: np.ndarray, boxes: list, labels: list[str], scale: int = 1, scores: list | None = None) -> np.ndarray:
+    """Boxes (x0, y0, x1, y1 in the frame's pixels; None = not found) with their labels, and the
+    mask's dots at the box centres (white, outlined in the box colour: 1.0 first object, 0.5 second)."""
+    from PIL import ImageDraw
+
+    im = Image.fromarray(frame)
+    if scale != 1:
+        im = im.resize((im.width * scale, im.height * scale), Image.NEAREST)
+    draw = ImageDraw.Draw(im)
+    for k, (box, label) in enumerate(zip(boxes, labels)):
+        c = BOX_COLOURS[k % len(BOX_COLOURS)]
+        if box is None:
+            draw.text((3, im.height - 12 * (len(boxes) - k)), f"{label}: not found", fill=c)
+            continue
+        x0, y0, x1, y1 = (v * scale for v in box)
+        draw.rectangle([x0, y0, x1, y1], outline=c, width=2)
+        cx, cy = (x0 + x1) / 2, (y0 + y1) / 2
+        r = 3 if k == 0 else 2
+        draw.ellipse([cx - r, cy - r, cx + r, cy + r], fill=(255, 255, 255), outline=c)
+        text = label if scores is None or scores[k] is None else f"{label} {scores[k]:.2f}"
+        draw.text((x0 + 2, max(0, y0 - 11)), text, fill=c)
+    return np.asarray(im)
+
+
 def write_video(path: str | Path, frames: list[np.ndarray], fps: int = 10) -> Path:
     """Write frames (H, W, 3 uint8) to .mp4 or .gif, chosen by the file extension."""
     path = Path(path)

@@ -157,3 +157,17 @@ def test_miniowl_weights_folder_errors(tmp_path):
 
     with pytest.raises(DetectorError, match="missing config.json, model.safetensors"):
         MiniOwlDetector.load(tmp_path)
+
+
+def test_threshold_sweep_trades_hits_for_rejection_monotonically():
+    from openmoo.detect.bench import threshold_sweep
+    from openmoo.detect.miniowl import MiniOwlDetector
+
+    det = MiniOwlDetector.load()
+    before = det.threshold
+    rows = threshold_sweep(det, [-3.0, 0.0, 3.0], scenes=4, progress=False)
+    assert det.threshold == before  # restored
+    assert [r["threshold"] for r in rows] == [-3.0, 0.0, 3.0]
+    rej = [r["absent_rejected"] for r in rows]
+    hits = [r["description"] for r in rows]
+    assert rej == sorted(rej) and hits == sorted(hits, reverse=True)

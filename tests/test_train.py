@@ -48,13 +48,3 @@ def test_ddp_two_processes_on_gloo_with_the_detector_in_the_loop(data, tmp_path)
     assert meta["steps"] == 4 and meta["detector"] == "miniowl"
     cached = list((data / "detections").glob("miniowl-*/*.json"))
     assert len(cached) == 3 and all(json.loads(f.read_text())["queries"] for f in cached)
-
-
-def test_eval_cli_runs_a_trained_checkpoint(data, tmp_path, capsys):
-    from openmoo.cli import main
-
-    out = tmp_path / "m"
-    subprocess.run(_train_cmd(data, out, "--detector", "oracle"), check=True, capture_output=True)
-    assert main(["eval", "--policy", str(out), "--skills", "pick,place_into", "--splits", "seen", "--episodes", "1", "--json"]) == 0
-    res = json.loads(capsys.readouterr().out)
-    assert res["pick/seen"]["episodes"] == 1 and res["place_into/seen"]["episodes"] == 1

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import collections
 import json
+import os
 from functools import cached_property
 from pathlib import Path
 
@@ -78,6 +79,32 @@ class Dataset:
             "episode": i,
             "step": t,
         }
+
+    def frame_store(self, progress: bool = True) -> tuple[np.ndarray, np.ndarray]:
+        """Every episode's RGB frames decoded once into one uint8 array, memory-mapped from
+        ``DIR/cache/frames-<episodes>-<steps>.npy`` (built on first use, atomically; processes
+        training on the same dataset share it through the page cache).
+
+        Returns (frames (total_steps, H, W, 3), offsets (episodes + 1,)): episode i's frame t is
+        ``frames[offsets[i] + t]``."""
+        lengths = np.array([self.episode(i).steps for i in range(len(self))], dtype=np.int64)
+        offsets = np.concatenate([[0], np.cumsum(lengths)])
+        path = self.root / "cache" / f"frames-{len(self)}-{int(offsets[-1])}.npy"
+        if not path.exists():
+            from tqdm import tqdm
+
+            h, w, _ = self.episode(0).rgb(0).shape
+            path.parent.mkdir(parents=True, exist_ok=True)
+            tmp = path.with_suffix(f".tmp{os.getpid()}")
+            out = np.lib.format.open_memmap(tmp, mode="w+", dtype=np.uint8, shape=(int(offsets[-1]), h, w, 3))
+            for i in tqdm(range(len(self)), desc="decoding frames", unit="ep", disable=not progress):
+                ep = self.episode(i)
+                for t in range(ep.steps):
+                    out[offsets[i] + t] = ep.rgb(t)
+            out.flush()
+            del out
+            os.replace(tmp, path)
+        return np.load(path, mmap_mode="r"), offsets
 
     def stats(self) -> dict:
         by_skill = collections.Counter(m["skill"] for m in self.metas)

@@ -21,6 +21,7 @@ from openmoo.detect.scenes import MIN_PIXELS, crop, render_scene
 from openmoo.instruction import detector_prompt
 
 BENCH_SEED = 3_000_000
+CALIBRATION_SEED = 3_500_000  # threshold calibration scenes, disjoint from the benchmark's
 SPLIT_OF = {"core": "seen", "diverse": "seen", "unseen_object": "unseen_object", "unseen_category": "unseen_category", "open_world": "open_world"}
 
 
@@ -34,12 +35,12 @@ def _hard_distractors(target, objs, rng) -> list:
     return out
 
 
-def bench_detector(detectors: dict, scenes: int = 500, seed: int = BENCH_SEED, progress: bool = True) -> dict:
+def bench_scenes(scenes: int, seed: int = BENCH_SEED, progress: bool = True):
+    """Yield (rgb, seg, scene objects, queries, kinds, split) for each usable benchmark scene."""
     cat = load_catalog()
     objs = [o for o in cat if not o.shape.container]  # containers are references, seldom queried
     all_objs = list(cat)
     rng = np.random.default_rng(seed)
-    tallies: dict = {name: collections.defaultdict(lambda: [0, 0]) for name in [*detectors, "oracle"]}
     for k in tqdm(range(scenes), desc="bench-detector", unit="scene", disable=not progress):
         target = objs[k % len(objs)] if k < len(objs) else objs[rng.integers(len(objs))]
         rgb, seg, scene = render_scene(all_objs, rng, first=target, extra=_hard_distractors(target, all_objs, rng), n_range=(3, 5))
@@ -65,7 +66,19 @@ def bench_detector(detectors: dict, scenes: int = 500, seed: int = BENCH_SEED, p
         absent = [o for o in all_objs if o.id not in present and o.category not in {s.category for s in scene}]
         queries.append(detector_prompt(absent[rng.integers(len(absent))].descriptions[0]))
         kinds.append("absent")
-        split = SPLIT_OF[target.split]
+        yield rgb, seg, scene, queries, kinds, SPLIT_OF[target.split]
+
+
+def _centre_hit(r, seg) -> bool:
+    if not r.found:
+        return False
+    cx, cy = r.best.centre
+    return bool(seg[min(int(cy), seg.shape[0] - 1), min(int(cx), seg.shape[1] - 1)] == 0)
+
+
+def bench_detector(detectors: dict, scenes: int = 500, seed: int = BENCH_SEED, progress: bool = True) -> dict:
+    tallies: dict = {name: collections.defaultdict(lambda: [0, 0]) for name in [*detectors, "oracle"]}
+    for rgb, seg, scene, queries, kinds, split in bench_scenes(scenes, seed, progress):
         oracle = OracleDetector(seg, {i: list(o.descriptions) for i, o in enumerate(scene)})
         for name, det in [*detectors.items(), ("oracle", oracle)]:
             usable = [(q, kd) for q, kd in zip(queries, kinds) if name != "oracle" or not isinstance(q, ImageQuery)]
@@ -76,16 +89,43 @@ def bench_detector(detectors: dict, scenes: int = 500, seed: int = BENCH_SEED, p
                     t["absent_rejected"][0] += int(not r.found)
                     t["absent_rejected"][1] += 1
                     continue
-                hit = False
-                if r.found:
-                    cx, cy = r.best.centre
-                    hit = bool(seg[min(int(cy), seg.shape[0] - 1), min(int(cx), seg.shape[1] - 1)] == 0)
+                hit = _centre_hit(r, seg)
                 t[kd][0] += hit
                 t[kd][1] += 1
                 if kd in ("description", "heldout_object"):
                     t[f"split:{split}"][0] += hit
                     t[f"split:{split}"][1] += 1
     return {name: {k: {"hits": v[0], "total": v[1], "rate": v[0] / max(v[1], 1)} for k, v in t.items()} for name, t in tallies.items()}
+
+
+def threshold_sweep(detector, thresholds: list[float], scenes: int = 300, seed: int = CALIBRATION_SEED, progress: bool = True) -> list[dict]:
+    """Hit and rejection rates of a detector with a ``threshold`` attribute (on logits) for each
+    candidate threshold, on scenes from ``seed`` (by default not the benchmark's): a threshold
+    only decides found / not found, the best box is the same, so one pass scores them all."""
+    import math
+
+    saved = detector.threshold
+    detector.threshold = -math.inf
+    rows = []  # (kind, best score or None, centre hit)
+    try:
+        for rgb, seg, _, queries, kinds, _ in bench_scenes(scenes, seed, progress):
+            for kd, r in zip(kinds, detector.detect(rgb, queries)):
+                rows.append((kd, r.best.score if r.found else None, _centre_hit(r, seg)))
+    finally:
+        detector.threshold = saved
+    out = []
+    for t in thresholds:
+        p = 1 / (1 + math.exp(-t))
+        tally: dict = collections.defaultdict(lambda: [0, 0])
+        for kd, score, hit in rows:
+            found = score is not None and score > p
+            if kd == "absent":
+                tally["absent_rejected"][0] += not found
+            else:
+                tally[kd][0] += found and hit
+            tally["absent_rejected" if kd == "absent" else kd][1] += 1
+        out.append({"threshold": t} | {k: v[0] / max(v[1], 1) for k, v in tally.items()})
+    return out
 
 
 def latency_ms(detector, image: np.ndarray, queries: list, runs: int = 30) -> float:

@@ -23,7 +23,8 @@ POLICY_CLASSES: dict[str, type[TokenPolicy]] = {"moo": MOOPolicy, "rt1": RT1Poli
 
 # The paper's three sizes (2.37M / 10.2M / 111M parameters) and a small default for 2 CPU cores.
 PRESETS: dict[str, PolicyConfig] = {
-    "moo-cpu": PolicyConfig(),
+    # the CPU default: the encoder sees 64 x 64 (2x downsampled), 3.3x more frames/s in training than at 128
+    "moo-cpu": PolicyConfig(downsample=2),
     # for tests and smoke runs only: trains in seconds, learns little
     "moo-tiny": PolicyConfig(image_size=128, width=0.25, depth=0.2, stages=3, vision_channels=32, tokens=4,
                              transformer=TransformerSpec(width=32, layers=1, heads=2)),
@@ -35,6 +36,11 @@ PRESETS: dict[str, PolicyConfig] = {
 
 class CheckpointError(ValueError):
     pass
+
+
+# policies trained here and shipped in the package (each folder has a README.md model card)
+WEIGHTS = Path(__file__).resolve().parent / "weights"
+SHIPPED = {"moo": "moo", "rt1": "rt1", "vima_like": "vima_like"}
 
 
 def preset(name: str, kind: str | None = None, **overrides) -> PolicyConfig:
@@ -80,6 +86,7 @@ def load_policy(folder: str | Path, device: str = "cpu") -> TokenPolicy:
     except TypeError as e:
         raise CheckpointError(f"{cfg_path}: config does not match this openmoo's PolicyConfig ({e})") from None
     policy = make_policy(cfg)
+    policy.meta = {k: v for k, v in meta.items() if k != "config"}  # how it was trained: command, dataset, detector...
     state = load_file(str(w_path))
     try:
         policy.load_state_dict(state)
@@ -88,4 +95,17 @@ def load_policy(folder: str | Path, device: str = "cpu") -> TokenPolicy:
     return policy.to(device).eval()
 
 
-__all__ = ["CheckpointError", "POLICY_CLASSES", "PRESETS", "PolicyConfig", "TokenPolicy", "load_policy", "make_policy", "preset", "save_policy"]
+def load_named(ref: str | Path, device: str = "cpu") -> TokenPolicy:
+    """A shipped policy by name (moo, rt1, vima_like) or a checkpoint folder."""
+    ref = str(ref)
+    if ref in SHIPPED:
+        folder = WEIGHTS / SHIPPED[ref]
+        if not (folder / "model.safetensors").exists():
+            raise CheckpointError(f"the shipped {ref} policy is not in this installation ({folder} is missing); train one with `moo train`")
+        return load_policy(folder, device)
+    if Path(ref).is_dir():
+        return load_policy(ref, device)
+    raise CheckpointError(f"{ref!r} is neither a shipped policy ({', '.join(SHIPPED)}, or expert where allowed) nor a checkpoint folder")
+
+
+__all__ = ["CheckpointError", "POLICY_CLASSES", "PRESETS", "PolicyConfig", "TokenPolicy", "load_named", "load_policy", "make_policy", "preset", "save_policy"]

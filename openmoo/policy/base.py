@@ -35,7 +35,8 @@ class PolicyConfig:
     """Everything that defines a policy's architecture; saved beside its weights."""
 
     kind: str = "moo"  # moo | rt1 | vima_like
-    image_size: int = 128
+    image_size: int = 128  # the camera images the policy takes
+    downsample: int = 1  # the encoder sees image_size / downsample pixels (RGB averaged, mask max-pooled)
     history: int = 6
     width: float = 0.5  # EfficientNet width multiplier
     depth: float = 0.34  # EfficientNet depth multiplier
@@ -57,6 +58,8 @@ class PolicyConfig:
             raise ValueError(f"unknown policy kind {self.kind!r}; valid: moo, rt1, vima_like")
         if self.image_size % 16 or self.image_size < 32:
             raise ValueError(f"image_size must be a multiple of 16 and >= 32, got {self.image_size}")
+        if self.downsample < 1 or self.image_size % (16 * self.downsample):
+            raise ValueError(f"downsample must be >= 1 and leave a multiple of 16 pixels, got {self.downsample} for {self.image_size}")
         if self.history < 1 or self.tokens < 1 or not 1 <= self.stages <= 7:
             raise ValueError("history and tokens must be >= 1, stages in 1..7")
         if self.transformer.width % self.transformer.heads:
@@ -64,6 +67,13 @@ class PolicyConfig:
 
     def to_dict(self) -> dict:
         return asdict(self)
+
+
+def soft_labels(tokens: torch.Tensor, bins: int, sigma: float) -> torch.Tensor:
+    """(...,) int64 bin indices -> (..., bins) Gaussian targets centred on each index, summing to 1."""
+    j = torch.arange(bins, device=tokens.device, dtype=torch.float32)
+    w = torch.exp(-0.5 * ((j - tokens[..., None].float()) / sigma) ** 2)
+    return w / w.sum(-1, keepdim=True)
 
 
 class TokenPolicy(nn.Module):
@@ -107,11 +117,15 @@ class TokenPolicy(nn.Module):
         if (h, w) != (s, s):
             raise ValueError(f"images must be {s}x{s} (this policy's image_size), got {h}x{w}")
         x = (rgb.permute(0, 3, 1, 2).float() / 255.0 - self.rgb_mean) / self.rgb_std
-        parts = [x, coord_channels(n, h, w, x.device, x.dtype)]
+        k = self.config.downsample
+        if k > 1:
+            x = F.avg_pool2d(x, k)
+        parts = [x, coord_channels(n, h // k, w // k, x.device, x.dtype)]
         if self.uses_mask and self.mask_in_image:
             if mask is None:
                 raise ValueError(f"a {self.config.kind} policy needs an object mask")
-            parts.append(self.dilate(mask)[:, None])
+            m = self.dilate(mask)[:, None]
+            parts.append(F.max_pool2d(m, k) if k > 1 else m)  # a dot survives downsampling
         return torch.cat(parts, 1)
 
     def dilate(self, mask: torch.Tensor) -> torch.Tensor:
@@ -130,7 +144,10 @@ class TokenPolicy(nn.Module):
         return self.head(self.transformer(tokens, memory))
 
     # ---------------------------------------------------------------- training
-    def forward(self, batch: dict) -> dict:
+    def forward(self, batch: dict, label_sigma: float = 0.0) -> dict:
+        """Behaviour-cloning loss. ``label_sigma`` > 0 spreads each action label over neighbouring
+        bins (a Gaussian of that many bins, normalised): nearby bins are nearly right, and the soft
+        target lets the heads learn the shape of the action distribution faster than one-hot labels."""
         rgb = batch["rgb"]
         b, t = rgb.shape[:2]
         mask = batch.get("mask")
@@ -141,7 +158,11 @@ class TokenPolicy(nn.Module):
         a_logits, t_logits = self.logits(tok.reshape(b, t, *tok.shape[1:]), self.memory(mask, lang))
         valid = batch["valid"].float()
         n = valid.sum().clamp(min=1)
-        a_loss = F.cross_entropy(a_logits.flatten(0, 2), batch["action"].flatten(), reduction="none").view(b, t, -1).mean(-1)
+        if label_sigma > 0:
+            target = soft_labels(batch["action"], self.config.bins, label_sigma)
+            a_loss = -(target * a_logits.float().log_softmax(-1)).sum(-1).mean(-1)
+        else:
+            a_loss = F.cross_entropy(a_logits.flatten(0, 2), batch["action"].flatten(), reduction="none").view(b, t, -1).mean(-1)
         t_loss = F.cross_entropy(t_logits.flatten(0, 1), batch["terminate"].flatten(), reduction="none").view(b, t)
         loss = ((a_loss + t_loss) * valid).sum() / n
         acc = ((a_logits.argmax(-1) == batch["action"]).float().mean(-1) * valid).sum() / n
