@@ -262,6 +262,10 @@ def evaluate(
         get_skill(s)
     if episodes < 1:
         raise ValueError(f"episodes must be >= 1, got {episodes}")
+    described = describe_policy(policy)  # a bad name or folder fails here, before any file is written
+    from openmoo.sim.variants import get_variant
+
+    get_variant(variant)
     settings = {"policy": policy, "detector": detector, "variant": variant, "seed": seed}
     records: list[dict] = []
     log = None
@@ -313,7 +317,7 @@ def evaluate(
     summary = summarize(records) | {
         "format_version": RESULTS_VERSION,
         "settings": settings | {"skills": skills, "splits": splits, "episodes_per_cell": episodes, "seeds": [seed, seed + episodes - 1]},
-        "policy": describe_policy(policy),
+        "policy": described,
         "code_version": code_version(),
     }
     if out is not None:

@@ -91,11 +91,15 @@ def test_parallel_workers_compare_policies(tmp_path, capsys):
     assert not (out / "expert" / "videos").exists()
 
 
-def test_unknown_skill_or_split_is_a_clear_error(capsys):
-    assert main(["eval", "--policy", "expert", "--skills", "juggle"]) == 2
+def test_unknown_skill_policy_or_variant_is_a_clear_error(tmp_path, capsys):
+    out = ["--out", str(tmp_path / "ev")]
+    assert main(["eval", "--policy", "expert", "--skills", "juggle", *out]) == 2
     assert "unknown skill juggle" in capsys.readouterr().err
-    assert main(["eval", "--policy", "nonexistent-policy", "--skills", "pick"]) == 2
+    assert main(["eval", "--policy", "nonexistent-policy", "--skills", "pick", *out]) == 2
     assert "neither a shipped policy" in capsys.readouterr().err
+    assert main(["eval", "--policy", "expert", "--skills", "pick", "--variant", "moon_base", *out]) == 2
+    assert "moon_base" in capsys.readouterr().err
+    assert not (tmp_path / "ev").exists()
 
 
 def test_detector_that_finds_nothing_is_reported_not_crashed(trained, tmp_path, capsys):
