@@ -437,7 +437,7 @@ def learning_curve(run: str | Path, skills: list[str], splits: list[str], episod
     for step in sorted(ckpts):
         meta = json.loads((ckpts[step] / "config.json").read_text())
         s = evaluate(str(ckpts[step]), skills, splits, episodes, out=out / f"step-{step}", **kw)
-        points.append({"step": step, "train_minutes": meta.get("train_seconds_this_run", 0) / 60, "split_mean": s["split_mean"],
+        points.append({"step": step, "train_minutes": meta.get("train_seconds", meta.get("train_seconds_this_run", 0)) / 60, "split_mean": s["split_mean"],
                        "cells": {k: {"success": c["success"], "episodes": c["episodes"]} for k, c in s["cells"].items()}})
     curve = {"run": str(run), "skills": skills, "splits": splits, "episodes_per_cell": episodes, "points": points}
     (out / "curve.json").write_text(json.dumps(curve, indent=1))

@@ -180,6 +180,11 @@ def train(args: argparse.Namespace) -> Path:
     source = WindowSource(str(ds.root), cfg.history, masks, langs, args.seed + 1000 * rank + step, args.augment)
     loader = torch.utils.data.DataLoader(source, batch_size=args.batch, num_workers=args.loader_workers)
     metrics_path = out / "metrics.csv"
+    if rank == 0 and metrics_path.exists() and metrics_path.stat().st_size:  # rows logged after the checkpoint we resume from (or all, when starting over) go
+        rows = list(csv.reader(open(metrics_path)))
+        keep = [r for r in rows[1:] if step and int(r[0]) <= step]
+        with open(metrics_path, "w", newline="") as f:
+            csv.writer(f).writerows(rows[:1] + keep)
     writer = _tensorboard(out) if rank == 0 else None
     out.mkdir(parents=True, exist_ok=True)
     new_file = not metrics_path.exists()
@@ -247,7 +252,14 @@ def _meta(policy, step: int, args, ds: Dataset, seconds: float) -> dict:
         "label_sigma": args.label_sigma,
         "augment": args.augment,
         "train_seconds_this_run": round(seconds, 1),
+        # wall-clock training time over every run that led here (--resume adds to the checkpoint's)
+        "train_seconds": round(_prior_seconds(policy) + seconds, 1),
     }
+
+
+def _prior_seconds(policy) -> float:
+    meta = getattr(policy, "meta", {})  # set when the policy was loaded from a checkpoint (--resume)
+    return float(meta.get("train_seconds", meta.get("train_seconds_this_run", 0.0)))
 
 
 def _save(policy, opt, step: int, out: Path, args, ds: Dataset, seconds: float) -> None:

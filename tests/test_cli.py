@@ -26,6 +26,17 @@ def test_run_expert_writes_video_and_first_frame(tmp_path, capsys):
     assert video.stat().st_size > 10_000 and (tmp_path / "run.png").exists()
 
 
+def test_run_with_the_shipped_policy_and_detector(tmp_path, capsys):
+    """The README's main job: shipped MOO policy + shipped miniowl detector, one seed, a video."""
+    video = tmp_path / "run.mp4"
+    code = main(["run", "pick purple eggplant", "--seed", "0", "--video", str(video), "--json"])
+    res = json.loads(capsys.readouterr().out)
+    assert code == (0 if res["success"] else 1)
+    assert res["policy"] == "moo" and res["detector"] == "miniowl" and res["steps"] > 0
+    assert res["detections"]["purple eggplant"] is not None
+    assert video.stat().st_size > 10_000 and (tmp_path / "run.png").exists()
+
+
 def test_run_bad_input_is_a_clear_error(capsys):
     assert main(["run", "juggle the banana"]) == 2
     assert "matches none of the templates" in capsys.readouterr().err

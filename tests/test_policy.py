@@ -58,7 +58,8 @@ def test_shapes_and_loss_for_every_policy(kind):
     out["loss"].backward()
     assert all(q.grad is not None for q in p.head.parameters())
     tok = p.encode(b["rgb"][:, 0], b.get("mask"), b["lang"], b["proprio"][:, 0])
-    assert tok.shape == (2, cfg.tokens + 1, 32)
+    assert tok.shape == (2, p.frame_tokens, 32)
+    assert p.frame_tokens == cfg.tokens + 1 + (2 if kind == "moo" else 0)  # + proprio, + one token per mask dot (MOO)
     a_logits, t_logits = p.logits(tok[:, None].expand(2, cfg.history, -1, -1), p.memory(b.get("mask"), b["lang"]))
     assert a_logits.shape == (2, cfg.history, 7, 256) and t_logits.shape == (2, cfg.history, 2)
 
@@ -213,3 +214,20 @@ def test_moo_uses_its_mask_and_without_it_stays_at_chance():
     without = _train_mask_task(zero_mask=True)
     assert with_mask > 0.9, with_mask
     assert 0.4 < without < 0.6, without
+
+
+def test_mask_readout_finds_each_dot_and_pools_its_cell():
+    from openmoo.policy.base import mask_readout
+
+    mask = torch.zeros(2, 32, 32)
+    mask[0, 0, 31] = 1.0  # first object top right
+    mask[0, 31, 0] = 0.5  # second object bottom left
+    mask[1, 16, 8] = 1.0  # one object only
+    feats = torch.arange(2 * 1 * 4 * 4, dtype=torch.float32).view(2, 1, 4, 4)
+    r = mask_readout(mask, feats)
+    assert r.shape == (2, 2, 1 + 3)
+    assert r[0, 0, 1:].tolist() == pytest.approx([1.0, -1.0, 1.0])  # x, y, present
+    assert r[0, 1, 1:].tolist() == pytest.approx([-1.0, 1.0, 1.0])
+    assert r[0, 0, 0] == feats[0, 0, 0, 3] and r[0, 1, 0] == feats[0, 0, 3, 0]  # pooled at the dot's cell
+    assert r[1, 1].abs().sum() == 0  # absent second dot: zeros
+    assert mask_readout(mask).shape == (2, 2, 3)

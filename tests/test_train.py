@@ -34,7 +34,11 @@ def test_train_writes_checkpoint_metrics_and_resumes(data, tmp_path, kind):
     p = load_policy(out)
     assert p.config.history == 2
     subprocess.run(_train_cmd(data, out, "--policy", kind, "--resume", "--detector", "oracle") + ["--steps", "6"], check=True, capture_output=True)
-    assert json.loads((out / "config.json").read_text())["steps"] == 6
+    resumed = json.loads((out / "config.json").read_text())
+    assert resumed["steps"] == 6 and resumed["train_seconds"] > meta["train_seconds"] >= meta["train_seconds_this_run"]
+    assert "--resume" in resumed["command"] and resumed["command"].startswith("moo train --data")
+    rows = list(csv.DictReader(open(out / "metrics.csv")))
+    assert [int(r["step"]) for r in rows] == [2, 4, 6]  # one row per step, none repeated by the resume
     if kind != "rt1":  # masks were computed once from the first frame and cached beside the dataset
         assert len(list((data / "detections" / "oracle-1").glob("*.json"))) == 3
 

@@ -27,7 +27,7 @@ from openmoo.policy.blocks import ActionHead, FiLMEfficientNet, FrameTransformer
 from openmoo.policy.tokenizer import ACTION_DIMS, BINS, ActionTokenizer
 from openmoo.text import DIM as LANG_DIM
 
-CHECKPOINT_VERSION = 1
+CHECKPOINT_VERSION = 2
 
 
 @dataclass
@@ -47,6 +47,12 @@ class PolicyConfig:
     transformer: TransformerSpec = field(default_factory=lambda: TransformerSpec(width=128, layers=2, heads=4))
     use_proprio: bool = True  # a proprioception token per frame (not in RT-1; helps precise grasps)
     mask_dilation: int = 5  # the mask's dots are max-pooled to this size before the first conv
+    # the encoder's last feature map gets pixel-coordinate channels before TokenLearner, so tokens
+    # carry where they looked (all kinds)
+    feature_coords: bool = True
+    # MOO / VIMA-like: per mask dot (1.0, 0.5) one more token, read where the dot is: the features
+    # pooled at its cell (MOO) plus its exact pixel position and presence (see mask_readout)
+    mask_tokens: bool = True
     prompt_tokens: int = 4  # VIMA-like: tokens the mask prompt is pooled into
     bins: int = BINS
     version: int = CHECKPOINT_VERSION
@@ -76,6 +82,34 @@ def soft_labels(tokens: torch.Tensor, bins: int, sigma: float) -> torch.Tensor:
     return w / w.sum(-1, keepdim=True)
 
 
+MASK_VALUES = (1.0, 0.5)  # the paper's dots: first object, second object
+
+
+def mask_readout(mask: torch.Tensor, feats: torch.Tensor | None = None) -> torch.Tensor:
+    """Read the mask's dots: per value in MASK_VALUES, [features pooled at the dot's cell of
+    ``feats`` (if given), the dot's x, y in [-1, 1], present (0/1)].
+
+    mask (N, H, W), feats (N, C, h, w) -> (N, 2, C + 3). An absent dot (one-object skills) gives zeros."""
+    n, hh, ww = mask.shape
+    ys = torch.linspace(-1, 1, hh, device=mask.device)
+    xs = torch.linspace(-1, 1, ww, device=mask.device)
+    out = []
+    for value in MASK_VALUES:
+        sel = ((mask - value).abs() < 0.25).float()  # (N, H, W)
+        cnt = sel.sum((1, 2))
+        present = (cnt > 0).float()
+        x = (sel.sum(1) * xs).sum(1) / cnt.clamp(min=1)
+        y = (sel.sum(2) * ys).sum(1) / cnt.clamp(min=1)
+        parts = []
+        if feats is not None:
+            g = F.adaptive_max_pool2d(sel[:, None], feats.shape[-2:])[:, 0]
+            g = g / g.sum((1, 2), keepdim=True).clamp(min=1)
+            parts.append(torch.einsum("nhw,nchw->nc", g.to(feats.dtype), feats))
+        parts.append(torch.stack([x, y, present], 1).to(feats.dtype if feats is not None else mask.dtype))
+        out.append(torch.cat(parts, 1))
+    return torch.stack(out, 1)
+
+
 class TokenPolicy(nn.Module):
     """Image history (+ mask) + language -> discretised actions. Subclasses set what goes in."""
 
@@ -89,10 +123,13 @@ class TokenPolicy(nn.Module):
         d = c.transformer.width
         in_ch = 3 + 2 + (1 if self.uses_mask and self.mask_in_image else 0)
         self.encoder = FiLMEfficientNet(in_ch, LANG_DIM, c.width, c.depth, c.vision_channels, c.stages, c.max_stride)
-        self.token_learner = TokenLearner(c.vision_channels, c.tokens)
-        self.proj = nn.Linear(c.vision_channels, d)
+        feat_ch = c.vision_channels + (2 if c.feature_coords else 0)
+        self.token_learner = TokenLearner(feat_ch, c.tokens)
+        self.proj = nn.Linear(feat_ch, d)
+        self.frame_mask_tokens = c.mask_tokens and self.uses_mask and self.mask_in_image
+        self.mask_proj = nn.Linear(feat_ch + 3, d) if self.frame_mask_tokens else None
         self.proprio = nn.Linear(8, d) if c.use_proprio else None
-        self.frame_tokens = c.tokens + (1 if c.use_proprio else 0)
+        self.frame_tokens = c.tokens + (len(MASK_VALUES) if self.frame_mask_tokens else 0) + (1 if c.use_proprio else 0)
         self.transformer = FrameTransformer(c.transformer, c.history, self.frame_tokens, cross_attention=self.cross_attention)
         self.head = ActionHead(d, ACTION_DIMS, c.bins)
         self.tokenizer = ActionTokenizer(bins=c.bins)
@@ -135,7 +172,12 @@ class TokenPolicy(nn.Module):
     def encode(self, rgb: torch.Tensor, mask: torch.Tensor | None, lang: torch.Tensor, proprio: torch.Tensor | None) -> torch.Tensor:
         """One token set per frame: (N, H, W, 3) -> (N, S', D). N frames, each with its mask and lang row."""
         feats = self.encoder(self._image_input(rgb, mask), lang)
+        n, _, h, w = feats.shape
+        if self.config.feature_coords:
+            feats = torch.cat([feats, coord_channels(n, h, w, feats.device, feats.dtype)], 1)
         tok = self.proj(self.token_learner(feats))
+        if self.frame_mask_tokens:
+            tok = torch.cat([tok, self.mask_proj(mask_readout(mask, feats))], 1)
         if self.proprio is not None:
             tok = torch.cat([tok, self.proprio(proprio)[:, None]], 1)
         return tok

@@ -6,7 +6,7 @@ import torch
 from torch import nn
 
 from openmoo.instruction import Instruction
-from openmoo.policy.base import PolicyConfig, TokenPolicy
+from openmoo.policy.base import PolicyConfig, TokenPolicy, mask_readout
 from openmoo.policy.blocks import TokenLearner, coord_channels
 
 
@@ -23,6 +23,7 @@ class VIMALikePolicy(TokenPolicy):
             nn.Conv2d(3, 32, 5, 2, 2), nn.GELU(), nn.Conv2d(32, 64, 3, 2, 1), nn.GELU(), nn.Conv2d(64, d, 3, 2, 1), nn.GELU()
         )
         self.prompt_tokens = TokenLearner(d, config.prompt_tokens)
+        self.dot_proj = nn.Linear(3, d) if config.mask_tokens else None  # each dot's x, y, present as a prompt token
 
     def language_text(self, instruction: Instruction) -> str:
         return instruction.verb
@@ -32,4 +33,7 @@ class VIMALikePolicy(TokenPolicy):
             raise ValueError("a vima_like policy needs an object mask")
         n, h, w = mask.shape
         x = torch.cat([self.dilate(mask)[:, None], coord_channels(n, h, w, mask.device, mask.dtype)], 1)
-        return self.prompt_tokens(self.prompt_encoder(x))  # (N, P, D)
+        tokens = self.prompt_tokens(self.prompt_encoder(x))  # (N, P, D)
+        if self.dot_proj is not None:
+            tokens = torch.cat([tokens, self.dot_proj(mask_readout(mask))], 1)
+        return tokens
