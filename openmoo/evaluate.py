@@ -456,9 +456,11 @@ def _plot_curve(curve: dict, path: Path) -> None:
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(5, 3.4))
+    steps = [p["step"] for p in curve["points"]]
     for sp in curve["splits"]:
-        ax.plot([p["train_minutes"] for p in curve["points"]], [100 * p["split_mean"].get(sp, 0) for p in curve["points"]], "o-", label=sp)
-    ax.set_xlabel("training minutes (this machine)")
+        ax.plot(steps, [100 * p["split_mean"].get(sp, 0) for p in curve["points"]], "o-", label=sp)
+    ax.set_xlabel("training step (minutes on this machine below)")
+    ax.set_xticks(steps, [f"{s}\n{p['train_minutes']:.0f} min" for s, p in zip(steps, curve["points"])], fontsize=7)
     ax.set_ylabel(f"success % ({', '.join(curve['skills'])})")
     ax.set_ylim(0, 100)
     ax.grid(alpha=0.3)

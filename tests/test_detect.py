@@ -171,3 +171,14 @@ def test_threshold_sweep_trades_hits_for_rejection_monotonically():
     rej = [r["absent_rejected"] for r in rows]
     hits = [r["description"] for r in rows]
     assert rej == sorted(rej) and hits == sorted(hits, reverse=True)
+
+
+def test_train_detector_smoke_run_with_lying_scenes(tmp_path):
+    from openmoo.cli import main
+    from openmoo.detect.miniowl import MiniOwlDetector
+
+    out = tmp_path / "owl"
+    assert main(["train-detector", "--steps", "2", "--batch", "2", "--render-workers", "0", "--scene-skills", "pick,place_upright",
+                 "--out", str(out)]) == 0
+    det = MiniOwlDetector.load(out)
+    assert len(det.detect(np.zeros((128, 128, 3), np.uint8), ["An image of a red soda can"])) == 1

@@ -65,9 +65,13 @@ def test_end_to_end_eval_writes_tables_chart_videos_and_resumes(trained, capsys)
     assert len(videos) == 5 and all(v.stat().st_size > 1000 for v in videos)
     assert (folder / "chart.png").stat().st_size > 5000
     capsys.readouterr()
-    # a rerun continues: nothing left to do, the same table
+    # an interrupted run continues: only the missing episodes are run again
+    log = folder / "episodes.jsonl"
+    log.write_text("\n".join(lines[:2]) + "\n")
     assert main(args) == 0
-    assert len((folder / "episodes.jsonl").read_text().splitlines()) == 5
+    again = log.read_text().splitlines()
+    assert len(again) == 5 and again[:2] == lines[:2]
+    assert {(json.loads(x)["skill"], json.loads(x)["k"]) for x in again} == {(s, 0) for s in SKILLS}
     # other settings in the same folder are refused rather than mixed in
     assert main(args[:-2] + ["--seed", "7", "--out", str(out)]) == 2
     assert "other settings" in capsys.readouterr().err

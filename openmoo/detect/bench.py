@@ -95,7 +95,26 @@ def bench_detector(detectors: dict, scenes: int = 500, seed: int = BENCH_SEED, p
                 if kd in ("description", "heldout_object"):
                     t[f"split:{split}"][0] += hit
                     t[f"split:{split}"][1] += 1
-    return {name: {k: {"hits": v[0], "total": v[1], "rate": v[0] / max(v[1], 1)} for k, v in t.items()} for name, t in tallies.items()}
+    out = {name: {k: {"hits": v[0], "total": v[1], "rate": v[0] / max(v[1], 1)} for k, v in t.items()} for name, t in tallies.items()}
+    for name, det in detectors.items():  # a separate scene stream, so the rows above stay comparable across versions
+        out[name]["lying_object"] = lying_hit_rate(det, max(20, scenes // 5), progress=progress)
+    return out
+
+
+def lying_hit_rate(detector, scenes: int = 100, seed: int = BENCH_SEED + 1, progress: bool = False) -> dict:
+    """Top-1 centre hits on objects lying on their side (place-upright scenes, the first description)."""
+    cat = load_catalog()
+    objs = [o for o in cat if not o.shape.container]
+    rng = np.random.default_rng(seed)
+    hits = total = 0
+    for k in tqdm(range(scenes), desc="lying objects", unit="scene", disable=not progress):
+        target = objs[rng.integers(len(objs))]
+        rgb, seg, _ = render_scene(list(cat), rng, first=target, n_range=(3, 5), skill="place_upright")
+        if (seg == 0).sum() < MIN_PIXELS:
+            continue
+        hits += _centre_hit(detector.detect(rgb, [detector_prompt(target.descriptions[0])])[0], seg)
+        total += 1
+    return {"hits": hits, "total": total, "rate": hits / max(total, 1)}
 
 
 def threshold_sweep(detector, thresholds: list[float], scenes: int = 300, seed: int = CALIBRATION_SEED, progress: bool = True) -> list[dict]:
@@ -153,7 +172,7 @@ def owlvit_b32_latency_ms(runs: int = 3, bf16: bool = True) -> float:
     return (time.perf_counter() - t) / runs * 1e3
 
 
-ORDER = ["description", "heldout_paraphrase", "synonym", "heldout_object", "image_query", "absent_rejected",
+ORDER = ["description", "lying_object", "heldout_paraphrase", "synonym", "heldout_object", "image_query", "absent_rejected",
          "split:seen", "split:unseen_object", "split:unseen_category", "split:open_world"]
 
 

@@ -11,9 +11,10 @@ VARIANT_NAMES = ("default", "table_checker", "table_grid", "table_dots", "env_di
 
 
 def render_scene(objs: list, rng: np.random.Generator, image_size: int = 128, n_range=(2, 6), variant: str | None = None,
-                 first=None, extra: list | None = None) -> tuple[np.ndarray, np.ndarray, list]:
+                 first=None, extra: list | None = None, skill: str = "pick") -> tuple[np.ndarray, np.ndarray, list]:
     """A random scene of catalog objects: (rgb, seg (object index or -1), objects in the scene).
-    ``first`` forces that object in as object 0, ``extra`` forces distractors in (before random ones)."""
+    ``first`` forces that object in as object 0, ``extra`` forces distractors in (before random ones);
+    object 0 starts in ``skill``'s pose (pick: natural, knock_over: upright, place_upright: lying)."""
     from openmoo.sim.layout import place_objects
     from openmoo.sim.render import FrameRenderer
     from openmoo.sim.scene import build_mjcf
@@ -27,7 +28,7 @@ def render_scene(objs: list, rng: np.random.Generator, image_size: int = 128, n_
     chosen = forced + [objs[i] for i in order if objs[i] is not first and objs[i] not in forced]
     head = [first] if first is not None else [chosen.pop(0)]
     n = max(n, len(forced) + 1)
-    placed = place_objects(get_skill("pick"), head, chosen[: 3 * n], n - 1, rng)
+    placed = place_objects(get_skill(skill), head, chosen[: 3 * n], n - 1, rng)
     var = get_variant(variant or VARIANT_NAMES[rng.integers(len(VARIANT_NAMES))])
     hand = np.array([rng.uniform(-0.2, 0.2), rng.uniform(-0.15, 0.2), rng.uniform(0.12, 0.32)])
     model = mujoco.MjModel.from_xml_string(build_mjcf(placed, var, hand, np.array([1.0, 0, 0, 0]), image_size))

@@ -35,8 +35,9 @@ class SceneStream(torch.utils.data.IterableDataset):
     """Endless training samples: image, per-query text-embedding index, per-query patch targets."""
 
     def __init__(self, obj_ids: list[str], desc_index: dict, seed: int, grid: int = 16, image_size: int = 128,
-                 pos_per_image: int = 4, neg_per_image: int = 8, image_query_share: float = 0.25):
+                 pos_per_image: int = 4, neg_per_image: int = 8, image_query_share: float = 0.25, scene_skills: tuple = ("pick",)):
         self.obj_ids, self.desc_index, self.seed = obj_ids, desc_index, seed
+        self.scene_skills = tuple(scene_skills)
         self.image_query_share = image_query_share
         self.grid, self.image_size, self.pos, self.neg = grid, image_size, pos_per_image, neg_per_image
 
@@ -50,7 +51,8 @@ class SceneStream(torch.utils.data.IterableDataset):
         objs = [cat.get(i) for i in self.obj_ids]
         g, s, q_total = self.grid, self.image_size, self.pos + self.neg
         while True:
-            rgb, seg, scene = render_scene(objs, rng, s)
+            skill = self.scene_skills[0] if len(self.scene_skills) == 1 else self.scene_skills[rng.integers(len(self.scene_skills))]
+            rgb, seg, scene = render_scene(objs, rng, s, skill=skill)
             q_emb = np.full(q_total, -1, np.int64)
             inside = np.zeros((q_total, g * g), np.float32)
             centre = np.full(q_total, -1, np.int64)
@@ -167,7 +169,7 @@ def train(args: argparse.Namespace) -> Path:
     ema = MiniOwl()
     ema.load_state_dict(model.state_dict())
     opt = torch.optim.AdamW(model.parameters(), lr=args.lr, weight_decay=0.01)
-    stream = SceneStream(list(index), index, args.seed)
+    stream = SceneStream(list(index), index, args.seed, scene_skills=tuple(args.scene_skills.split(",")))
     loader = torch.utils.data.DataLoader(stream, batch_size=args.batch, num_workers=args.render_workers, prefetch_factor=4 if args.render_workers else None)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -233,3 +235,5 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--render-workers", type=int, default=1)
     p.add_argument("--threads", type=int, default=1, help="torch threads for the training process")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--scene-skills", default="pick", help="object 0 of each scene starts in one of these skills' poses, e.g. "
+                   "pick,knock_over,place_upright (lying objects); the shipped v1 weights saw pick poses only")
