@@ -198,13 +198,17 @@ def _run_job(job: Job) -> dict:
 
 
 def _episode_video(rec: dict, frames: list, boxes, folder: Path) -> Path:
-    from openmoo.video import caption, draw_detections, write_video
+    from PIL import Image
+
+    from openmoo.video import box_centres, caption, draw_detections, draw_dots, write_video
 
     names = rec["queries"]
     scale = 2
     first = draw_detections(frames[0], boxes or [], names, scale=scale)
     out = [caption(first, [rec["instruction"], "detections + mask dots"])] * 5
-    out += [caption(f, [rec["instruction"], f"step {t}"], scale=scale) for t, f in enumerate(frames)]
+    dots = box_centres(boxes, scale)
+    big = lambda f: np.asarray(Image.fromarray(f).resize((f.shape[1] * scale, f.shape[0] * scale), Image.NEAREST))  # noqa: E731
+    out += [caption(draw_dots(big(f), dots), [rec["instruction"], f"step {t}"]) for t, f in enumerate(frames)]
     verdict = f"{'SUCCESS' if rec['success'] else 'FAILURE'}: {rec['reason']}"
     out += [caption(frames[-1], [rec["instruction"], verdict[:48]], scale=scale)] * 8
     variant = "" if rec["variant"] == "default" else f"-{rec['variant']}"

@@ -20,7 +20,7 @@ from openmoo.instruction import parse
 from openmoo.mask import ObjectNotFound, render_mask
 from openmoo.sim.env import TabletopEnv
 from openmoo.sim.expert import Expert
-from openmoo.video import caption, draw_detections, save_png, write_video
+from openmoo.video import box_centres, caption, draw_detections, draw_dots, save_png, write_video
 
 
 def _split_of(spec) -> str:
@@ -73,10 +73,11 @@ def run_instruction(
             result["first_frame"] = str(save_png(Path(video).with_suffix(".png"), annotated))
         return result
     expert = Expert() if agent is None else None
+    dots = box_centres(boxes, scale)
     frames = [caption(annotated, [info["instruction"], "detections and mask dots" if boxes is not None else label])] * (8 if boxes is not None else 1)
     while True:
         if video and info["steps"] > 0:
-            frames.append(caption(env.render_video_frame(video_size), [info["instruction"], f"{label}  step {info['steps']}"]))
+            frames.append(caption(draw_dots(env.render_video_frame(video_size), dots), [info["instruction"], f"{label}  step {info['steps']}"]))
         if expert is not None:
             step = expert.act(env)
             action, terminate = step.action, step.terminate

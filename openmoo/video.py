@@ -49,6 +49,26 @@ def draw_detections(frame: np.ndarray, boxes: list, labels: list[str], scale: in
     return np.asarray(im)
 
 
+def draw_dots(frame: np.ndarray, points: list, radius: int = 3) -> np.ndarray:
+    """Mark the mask's dots (x, y in the frame's pixels; None skipped) with small rings: what the
+    policy was told, drawn on every frame of a rollout video."""
+    from PIL import ImageDraw
+
+    im = Image.fromarray(frame)
+    draw = ImageDraw.Draw(im)
+    for k, pt in enumerate(points):
+        if pt is None:
+            continue
+        x, y = pt
+        c = BOX_COLOURS[k % len(BOX_COLOURS)]
+        draw.ellipse([x - radius, y - radius, x + radius, y + radius], outline=c, width=2)
+    return np.asarray(im)
+
+
+def box_centres(boxes: list | None, scale: float = 1.0) -> list:
+    return [None if b is None else ((b[0] + b[2]) / 2 * scale, (b[1] + b[3]) / 2 * scale) for b in (boxes or [])]
+
+
 def write_video(path: str | Path, frames: list[np.ndarray], fps: int = 10) -> Path:
     """Write frames (H, W, 3 uint8) to .mp4 or .gif, chosen by the file extension."""
     path = Path(path)
