@@ -314,6 +314,8 @@ def evaluate(
             with ctx.Pool(min(workers, len(jobs)), initializer=_init_worker, initargs=init) as pool:
                 for rec in pool.imap_unordered(_run_job, jobs):
                     take(rec)
+                pool.close()
+                pool.join()
     finally:
         bar.close()
         if log:
