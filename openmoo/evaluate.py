@@ -191,8 +191,7 @@ def _run_job(job: Job) -> dict:
     written = st["videos_written"]
     if record_video and written.get((job.cell, outcome), 0) < st["videos"]:
         written[(job.cell, outcome)] = written.get((job.cell, outcome), 0) + 1
-        if not frames:  # not found: the first frame alone
-            frames = [env.render_rgb()]
+        frames.append(env.render_rgb())  # the final state (or, when not found, the first frame alone)
         rec["video"] = str(_episode_video(rec, frames, info.get("boxes"), Path(st["video_dir"])))
     return rec
 
