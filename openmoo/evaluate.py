@@ -53,12 +53,6 @@ def first_frame_boxes_for(env: TabletopEnv, n_objects: int, detector: str) -> tu
     return names, first_frame_boxes(detector, env.render_rgb(), names, seg=seg)
 
 
-def first_frame_mask(env: TabletopEnv, n_objects: int, detector: str = "oracle", size: int | None = None) -> np.ndarray:
-    """The mask for the instruction's objects from the detector on the current (first) frame."""
-    names, boxes = first_frame_boxes_for(env, n_objects, detector)
-    return render_mask(boxes, size or env.image_size, env.image_size, names)
-
-
 def rollout(policy, env: TabletopEnv, seed: int, options: dict | None = None, detector: str = "oracle", on_step=None) -> dict:
     """One closed-loop episode; returns the env's final info (+ ``boxes``, ``not_found``).
 
@@ -486,4 +480,4 @@ def parse_list(value: str, valid: tuple[str, ...], what: str) -> list[str]:
 
 ALL_SKILLS = tuple(SKILLS)
 ALL_SPLITS = EVAL_SPLITS
-__all__ = ["EVAL_SEED", "Job", "evaluate", "evaluate_many", "first_frame_mask", "rollout", "summarize", "wilson"]
+__all__ = ["EVAL_SEED", "Job", "evaluate", "evaluate_many", "rollout", "summarize", "wilson"]

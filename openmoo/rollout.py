@@ -38,7 +38,7 @@ def run_instruction(
     video_size: int = 320,
     catalog_files: tuple[str, ...] = (),
 ) -> dict:
-    from openmoo.detect import first_frame_boxes
+    from openmoo.evaluate import first_frame_boxes_for
 
     ins = parse(text)
     catalog = load_catalog(catalog_files)
@@ -56,8 +56,7 @@ def run_instruction(
     boxes = None
     if agent is not None:
         result["detector"] = detector
-        seg = env.render_seg() if detector == "oracle" else None
-        boxes = first_frame_boxes(detector, obs["rgb"], names, seg=seg)
+        _, boxes = first_frame_boxes_for(env, len(names), detector)
         result["detections"] = {n: (None if b is None else [round(float(v), 1) for v in b]) for n, b in zip(names, boxes)}
     scale = video_size / size
     first = env.render_video_frame(video_size) if video else obs["rgb"]

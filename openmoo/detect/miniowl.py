@@ -13,7 +13,6 @@ the mean class embedding of the exemplar crop's central patches, from the same i
 
 from __future__ import annotations
 
-import json
 from importlib import resources
 from pathlib import Path
 
@@ -133,21 +132,12 @@ class MiniOwlDetector:
 
     @classmethod
     def load(cls, path: str | Path | None = None, threshold: float | None = None) -> "MiniOwlDetector":
-        from safetensors.torch import load_file
+        from openmoo.checkpoint import load_into, read_folder
 
         folder = Path(path) if path else Path(str(resources.files("openmoo.detect").joinpath(SHIPPED)))
-        cfg_p, w_p = folder / "config.json", folder / "model.safetensors"
-        missing = [p.name for p in (cfg_p, w_p) if not p.exists()]
-        if missing:
-            raise DetectorError(f"{folder}: miniowl weights folder is missing {', '.join(missing)} (train them with `moo train-detector`)")
-        cfg = json.loads(cfg_p.read_text())
-        if cfg.get("format_version") != FORMAT_VERSION:
-            raise DetectorError(f"{cfg_p}: miniowl format version {cfg.get('format_version')}, this openmoo reads {FORMAT_VERSION}")
+        cfg, state = read_folder(folder, FORMAT_VERSION, DetectorError, "miniowl weights", " (train them with `moo train-detector`)")
         model = MiniOwl(**cfg["model"])
-        try:
-            model.load_state_dict(load_file(str(w_p)))
-        except RuntimeError as e:
-            raise DetectorError(f"{folder}: weights do not match the config ({str(e).splitlines()[0]})") from None
+        load_into(model, state, folder, DetectorError)
         return cls(model, cfg, cfg.get("threshold", 0.0) if threshold is None else threshold)
 
     def _query_vectors(self, image_size: int, queries: list[Query]) -> torch.Tensor:

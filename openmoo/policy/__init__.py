@@ -71,27 +71,17 @@ def save_policy(policy: TokenPolicy, folder: str | Path, extra: dict | None = No
 
 
 def load_policy(folder: str | Path, device: str = "cpu") -> TokenPolicy:
-    from safetensors.torch import load_file
+    from openmoo.checkpoint import CONFIG, load_into, read_folder
 
     folder = Path(folder)
-    cfg_path, w_path = folder / "config.json", folder / "model.safetensors"
-    missing = [p.name for p in (cfg_path, w_path) if not p.exists()]
-    if missing:
-        raise CheckpointError(f"{folder}: not a policy checkpoint (missing {', '.join(missing)})")
-    meta = json.loads(cfg_path.read_text())
-    if meta.get("format_version") != CHECKPOINT_VERSION:
-        raise CheckpointError(f"{cfg_path}: checkpoint format version {meta.get('format_version')}, this openmoo reads {CHECKPOINT_VERSION}")
+    meta, state = read_folder(folder, CHECKPOINT_VERSION, CheckpointError, "policy checkpoint")
     try:
         cfg = PolicyConfig(**meta["config"])
     except TypeError as e:
-        raise CheckpointError(f"{cfg_path}: config does not match this openmoo's PolicyConfig ({e})") from None
+        raise CheckpointError(f"{folder / CONFIG}: config does not match this openmoo's PolicyConfig ({e})") from None
     policy = make_policy(cfg)
     policy.meta = {k: v for k, v in meta.items() if k != "config"}  # how it was trained: command, dataset, detector...
-    state = load_file(str(w_path))
-    try:
-        policy.load_state_dict(state)
-    except RuntimeError as e:
-        raise CheckpointError(f"{folder}: weights do not match the config ({str(e).splitlines()[0]} ...)") from None
+    load_into(policy, state, folder, CheckpointError)
     return policy.to(device).eval()
 
 
