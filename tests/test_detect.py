@@ -5,7 +5,7 @@ import pytest
 
 from openmoo.catalog import load_catalog
 from openmoo.detect import DetectorError, ImageQuery, OracleDetector, first_frame_boxes, make_detector
-from openmoo.detect.heldout import COLOUR_SYNONYMS, HELDOUT_OBJECTS, NOUN_SYNONYMS
+from openmoo.detect.heldout import COLOUR_SYNONYMS, HELDOUT_OBJECTS, HELDOUT_PARAPHRASE, NOUN_SYNONYMS
 from openmoo.mask import ObjectNotFound, displace_box, render_box_mask, render_gaussian_mask, render_mask, render_segmentation_mask
 
 
@@ -125,12 +125,42 @@ def test_owlvit_offline_without_weights_fails_fast_and_says_how():
 
 # ------------------------------------------------------------------ miniowl (the shipped weights)
 def test_heldout_vocabulary_never_appears_in_training_descriptions():
-    words = {w for o in load_catalog() for d in o.descriptions for w in d.split()}
+    from openmoo.detect.train_miniowl import training_descriptions
+
+    texts, index = training_descriptions(load_catalog())
+    words = {w for d in texts for w in d.split()}
+    assert len(words) > 100  # the catalog's words plus the training phrasings
     for syns in COLOUR_SYNONYMS.values():
         assert not set(syns) & words
     for syn in NOUN_SYNONYMS.values():
         assert not set(syn.split()) <= words
     assert len(HELDOUT_OBJECTS) >= 10 and all(load_catalog().get(o) for o in HELDOUT_OBJECTS)
+    assert not set(HELDOUT_OBJECTS) & set(index)
+    paraphrases = {o.descriptions[HELDOUT_PARAPHRASE] for o in load_catalog()}
+    assert not paraphrases & set(texts)
+
+
+def test_text_noise_keeps_unit_vectors_near_the_phrase():
+    import torch
+
+    from openmoo.detect.train_miniowl import noisy_text
+
+    emb = torch.nn.functional.normalize(torch.randn(64, 384), dim=-1)
+    assert torch.equal(noisy_text(emb, 0.0), emb)
+    out = noisy_text(emb, 0.5, torch.Generator().manual_seed(0))
+    cos = (out * emb).sum(-1)
+    assert torch.allclose(out.norm(dim=-1), torch.ones(64), atol=1e-5)
+    assert 0.85 < cos.mean() < 0.93 and cos.min() < 0.999
+
+
+def test_hard_distractors_share_colour_or_category():
+    from openmoo.detect.scenes import hard_distractors
+
+    cat = load_catalog()
+    target = cat.get("red soda can")
+    colour, category = hard_distractors(target, list(cat), np.random.default_rng(0))
+    assert colour.color == "red" and colour.category != "soda_can"
+    assert category.category == "soda_can" and category.id != target.id
 
 
 def test_miniowl_shipped_weights_find_objects_in_rendered_scenes():

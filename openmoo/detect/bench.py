@@ -17,22 +17,12 @@ from openmoo.catalog import load_catalog
 from openmoo.detect.base import ImageQuery
 from openmoo.detect.heldout import HELDOUT_OBJECTS, HELDOUT_PARAPHRASE, synonym_queries
 from openmoo.detect.oracle import OracleDetector
-from openmoo.detect.scenes import MIN_PIXELS, crop, render_scene
+from openmoo.detect.scenes import MIN_PIXELS, crop, hard_distractors, render_scene
 from openmoo.instruction import detector_prompt
 
 BENCH_SEED = 3_000_000
 CALIBRATION_SEED = 3_500_000  # threshold calibration scenes, disjoint from the benchmark's
 SPLIT_OF = {"core": "seen", "diverse": "seen", "unseen_object": "unseen_object", "unseen_category": "unseen_category", "open_world": "open_world"}
-
-
-def _hard_distractors(target, objs, rng) -> list:
-    same_colour = [o for o in objs if o.color == target.color and o.category != target.category and not o.shape.container]
-    same_category = [o for o in objs if o.category == target.category and o.id != target.id]
-    out = []
-    for pool in (same_colour, same_category):
-        if pool:
-            out.append(pool[rng.integers(len(pool))])
-    return out
 
 
 def bench_scenes(scenes: int, seed: int = BENCH_SEED, progress: bool = True):
@@ -43,7 +33,7 @@ def bench_scenes(scenes: int, seed: int = BENCH_SEED, progress: bool = True):
     rng = np.random.default_rng(seed)
     for k in tqdm(range(scenes), desc="bench-detector", unit="scene", disable=not progress):
         target = objs[k % len(objs)] if k < len(objs) else objs[rng.integers(len(objs))]
-        rgb, seg, scene = render_scene(all_objs, rng, first=target, extra=_hard_distractors(target, all_objs, rng), n_range=(3, 5))
+        rgb, seg, scene = render_scene(all_objs, rng, first=target, extra=hard_distractors(target, all_objs, rng), n_range=(3, 5))
         if (seg == 0).sum() < MIN_PIXELS:
             continue
         queries, kinds = [], []

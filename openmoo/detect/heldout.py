@@ -36,10 +36,17 @@ def synonym_queries(obj) -> list[str]:
 # Training-only phrasings (never the held-out words above): more ways to say a colour and more
 # sentence shapes, so the text projection learns to read meaning rather than one template.
 COLOUR_VARIANTS = {
-    "red": ("bright red", "reddish"), "blue": ("bluish", "dark blue"), "green": ("greenish", "light green"),
-    "yellow": ("yellowish", "bright yellow"), "purple": ("purplish", "deep purple"), "pink": ("pinkish", "light pink"),
-    "white": ("whitish", "off-white"), "black": ("blackish", "dark black"), "orange": ("orangey", "bright orange"),
-    "brown": ("brownish", "dark brown"), "gray": ("grey", "greyish"), "silver": ("metallic", "shiny silver"),
+    "red": ("bright red", "reddish", "cherry red", "ruby", "brick red"),
+    "blue": ("bluish", "dark blue", "cobalt", "sapphire", "sky blue"),
+    "green": ("greenish", "light green", "lime green", "olive green", "forest green"),
+    "yellow": ("yellowish", "bright yellow", "lemon yellow", "mustard", "sunflower yellow"),
+    "purple": ("purplish", "deep purple", "lavender", "plum", "lilac"),
+    "pink": ("pinkish", "light pink", "rose pink", "fuchsia", "hot pink"),
+    "white": ("whitish", "off-white", "snow white", "cream", "pearl white"),
+    "black": ("blackish", "dark black", "jet black", "charcoal", "onyx"),
+    "orange": ("orangey", "bright orange", "amber", "burnt orange", "pumpkin orange"),
+    "brown": ("brownish", "dark brown", "tan", "chestnut", "coffee brown"),
+    "gray": ("grey", "greyish", "slate gray", "ash gray"), "silver": ("metallic", "shiny silver", "chrome", "steel"),
 }
 TEMPLATES = ("the {c} {n}", "a {c} {n}", "{n} that is {c}", "{c} colored {n}", "{n} in {c}")
 

@@ -42,6 +42,14 @@ def render_scene(objs: list, rng: np.random.Generator, image_size: int = 128, n_
     return rgb, seg, [p.spec for p in placed]
 
 
+def hard_distractors(target, objs: list, rng: np.random.Generator) -> list:
+    """A same-colour object of another category and a same-category object, where the catalog has
+    them: the distractors that make a detector bind colour and category together."""
+    same_colour = [o for o in objs if o.color == target.color and o.category != target.category and not o.shape.container]
+    same_category = [o for o in objs if o.category == target.category and o.id != target.id]
+    return [pool[rng.integers(len(pool))] for pool in (same_colour, same_category) if pool]
+
+
 def crop(rgb: np.ndarray, seg: np.ndarray, index: int, pad: int = 2) -> np.ndarray:
     """The object's bounding-box crop (an exemplar for image queries)."""
     ys, xs = np.nonzero(seg == index)

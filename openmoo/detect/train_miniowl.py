@@ -1,15 +1,18 @@
 """`moo train-detector`: train miniowl on freshly rendered scenes of the catalog.
 
-    moo train-detector --minutes 20 --out openmoo/detect/weights/miniowl
+    moo train-detector --minutes 100 --out openmoo/detect/weights/miniowl
 
 Scenes have 2-6 catalog objects (never the held-out ones), random table textures, lighting and
-hand position; one render worker feeds the training process. Per image: up to 4 present objects
-queried with a training description (the catalog's, minus the held-out paraphrase, plus
-template phrasings from ``heldout.training_phrasings``), 8 absent objects as negatives. Loss (as in the field
-notes' prototype): focal loss over query-patch pairs (patches on the object are positives; 8 absent
-objects per image as negatives, half sharing a category or colour with a present one), a softmax
-cross-entropy over patches towards the patch at the object's centre, and L1 + GIoU on the
-boxes of the object's patches. bf16 autocast, EMA weights.
+hand position; object 0 starts in a pick, knock-over (upright) or place-upright (lying) pose, and
+half the scenes are built like the benchmark's (a same-colour and a same-category distractor beside
+a random object). One render worker feeds the training process. Per image: up to 4 present objects
+queried with a training description (the catalog's, minus the held-out paraphrase, plus template
+phrasings and extra colour words from ``heldout.training_phrasings``), 8 absent objects as
+negatives; text embeddings get a little isotropic noise (``noisy_text``). Loss (as in the field
+notes' prototype): focal loss over query-patch pairs (patches on the object are positives; absent
+objects' patches all negatives, half of them sharing a category or colour with a present one), a
+softmax cross-entropy over patches towards the patch at the object's centre, and L1 + GIoU on the
+boxes of the object's patches. bf16 autocast, EMA weights, warm-up then cosine learning rate.
 """
 
 from __future__ import annotations
@@ -28,16 +31,20 @@ from openmoo.catalog import load_catalog
 from openmoo.detect.heldout import HELDOUT_OBJECTS, HELDOUT_PARAPHRASE, training_phrasings
 from openmoo.detect.miniowl import FORMAT_VERSION, MiniOwl, cxcywh_to_xyxy, exemplar_canvas, image_query_vector
 
-from openmoo.detect.scenes import MIN_PIXELS, crop, render_scene
+from openmoo.detect.scenes import MIN_PIXELS, crop, hard_distractors, render_scene
+
+VERSION = "2"  # bump when the recipe changes: detection caches are keyed by name-version
 
 
 class SceneStream(torch.utils.data.IterableDataset):
     """Endless training samples: image, per-query text-embedding index, per-query patch targets."""
 
     def __init__(self, obj_ids: list[str], desc_index: dict, seed: int, grid: int = 16, image_size: int = 128,
-                 pos_per_image: int = 4, neg_per_image: int = 8, image_query_share: float = 0.25, scene_skills: tuple = ("pick",)):
+                 pos_per_image: int = 4, neg_per_image: int = 8, image_query_share: float = 0.25, scene_skills: tuple = ("pick",),
+                 hard_share: float = 0.0):
         self.obj_ids, self.desc_index, self.seed = obj_ids, desc_index, seed
         self.scene_skills = tuple(scene_skills)
+        self.hard_share = hard_share
         self.image_query_share = image_query_share
         self.grid, self.image_size, self.pos, self.neg = grid, image_size, pos_per_image, neg_per_image
 
@@ -52,7 +59,11 @@ class SceneStream(torch.utils.data.IterableDataset):
         g, s, q_total = self.grid, self.image_size, self.pos + self.neg
         while True:
             skill = self.scene_skills[0] if len(self.scene_skills) == 1 else self.scene_skills[rng.integers(len(self.scene_skills))]
-            rgb, seg, scene = render_scene(objs, rng, s, skill=skill)
+            if rng.random() < self.hard_share:  # the benchmark's kind of scene: a same-colour and a same-category distractor
+                target = objs[rng.integers(len(objs))]
+                rgb, seg, scene = render_scene(objs, rng, s, first=target, extra=hard_distractors(target, objs, rng), skill=skill)
+            else:
+                rgb, seg, scene = render_scene(objs, rng, s, skill=skill)
             q_emb = np.full(q_total, -1, np.int64)
             inside = np.zeros((q_total, g * g), np.float32)
             centre = np.full(q_total, -1, np.int64)
@@ -105,9 +116,19 @@ def giou(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
     return iou - (hull - union) / hull.clamp(min=1e-9)
 
 
-def loss_fn(model: MiniOwl, batch: dict, text_table: torch.Tensor) -> dict:
+def noisy_text(emb: torch.Tensor, norm: float, generator: torch.Generator | None = None) -> torch.Tensor:
+    """Unit text embeddings moved by isotropic noise of the given norm and renormalised (0.5 keeps a
+    cosine of ~0.89 to the original): the projection learns to answer for a neighbourhood of each
+    trained phrase rather than its exact point, which is where unseen synonyms land."""
+    if norm <= 0:
+        return emb
+    noise = torch.randn(emb.shape, generator=generator, dtype=emb.dtype) * (norm / emb.shape[-1] ** 0.5)
+    return F.normalize(emb + noise, dim=-1)
+
+
+def loss_fn(model: MiniOwl, batch: dict, text_table: torch.Tensor, text_noise: float = 0.0) -> dict:
     feats = model.image_features(batch["rgb"].float())
-    q = model.embed_text(text_table[batch["q"].clamp(min=0)])  # (N, Q, E)
+    q = model.embed_text(noisy_text(text_table[batch["q"].clamp(min=0)], text_noise))  # (N, Q, E)
     use = batch["use_exemplar"]
     if use.any():  # image queries from the same tower, trained with the same targets
         ex = model.image_features(batch["exemplar"][use].float())
@@ -169,7 +190,7 @@ def train(args: argparse.Namespace) -> Path:
     ema = MiniOwl()
     ema.load_state_dict(model.state_dict())
     opt = torch.optim.AdamW(model.parameters(), lr=args.lr, weight_decay=0.01)
-    stream = SceneStream(list(index), index, args.seed, scene_skills=tuple(args.scene_skills.split(",")))
+    stream = SceneStream(list(index), index, args.seed, scene_skills=tuple(args.scene_skills.split(",")), hard_share=args.hard_share)
     loader = torch.utils.data.DataLoader(stream, batch_size=args.batch, num_workers=args.render_workers, prefetch_factor=4 if args.render_workers else None)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -182,11 +203,12 @@ def train(args: argparse.Namespace) -> Path:
     it = iter(loader)
     while (args.steps and step < args.steps) or (not args.steps and time.perf_counter() < deadline):
         batch = next(it)
-        lr = args.lr * min(1.0, (step + 1) / 200)
+        done = step / args.steps if args.steps else (time.perf_counter() - t0) / (args.minutes * 60)
+        lr = args.lr * min(1.0, (step + 1) / 200) * (0.05 + 0.95 * 0.5 * (1 + np.cos(np.pi * min(done, 1.0))))  # warm-up, cosine to 5 %
         for gr in opt.param_groups:
             gr["lr"] = lr
         with torch.autocast("cpu", dtype=torch.bfloat16, enabled=args.bf16):
-            res = loss_fn(model, batch, text_table)
+            res = loss_fn(model, batch, text_table, args.text_noise)
         opt.zero_grad(set_to_none=True)
         res["loss"].backward()
         torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
@@ -211,14 +233,15 @@ def train(args: argparse.Namespace) -> Path:
     save_file(state, str(out / "model.safetensors"))
     cfg = {
         "format_version": FORMAT_VERSION,
-        "version": "1",
+        "version": VERSION,
         "model": {"width": 128, "embed": 128, "text_dim": 384},
         "threshold": 0.0,
         "heldout_objects": list(HELDOUT_OBJECTS),
         "heldout_paraphrase_index": HELDOUT_PARAPHRASE,
         "train": {"command": "moo train-detector " + " ".join(sys.argv[2:]) if len(sys.argv) > 2 else "moo train-detector",
                   "steps": step, "images": images, "seconds": round(seconds, 1), "batch": args.batch, "lr": args.lr,
-                  "bf16": args.bf16, "seed": args.seed, "trained_on": "CPU, 2 cores" if not torch.cuda.is_available() else "GPU"},
+                  "bf16": args.bf16, "seed": args.seed, "scene_skills": args.scene_skills, "hard_share": args.hard_share,
+                  "text_noise": args.text_noise, "lr_schedule": "200-step warm-up, cosine to 5 %", "trained_on": "CPU, 2 cores" if not torch.cuda.is_available() else "GPU"},
     }
     (out / "config.json").write_text(json.dumps(cfg, indent=1))
     return out
@@ -235,5 +258,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--render-workers", type=int, default=1)
     p.add_argument("--threads", type=int, default=1, help="torch threads for the training process")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--scene-skills", default="pick", help="object 0 of each scene starts in one of these skills' poses, e.g. "
-                   "pick,knock_over,place_upright (lying objects); the shipped v1 weights saw pick poses only")
+    p.add_argument("--scene-skills", default="pick,knock_over,place_upright", help="object 0 of each scene starts in one of "
+                   "these skills' poses (place_upright: lying); version 1 saw pick poses only")
+    p.add_argument("--hard-share", type=float, default=0.5, help="share of scenes built like the benchmark's: a random "
+                   "object with a same-colour and a same-category distractor")
+    p.add_argument("--text-noise", type=float, default=0.5, help="norm of the noise added to text embeddings in training (0: none)")
