@@ -19,6 +19,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from pathlib import Path
 
 
 def _catalog(args) -> int:
@@ -187,7 +188,10 @@ def _bench_detector(args) -> int:
     from openmoo.detect import make_detector
     from openmoo.detect.bench import bench_detector, format_report, latency_ms, owlvit_b32_latency_ms
 
-    dets = {n: make_detector(n) for n in args.detectors.split(",") if n}
+    from openmoo.detect.miniowl import MiniOwlDetector
+
+    # a name, or a miniowl weights folder (a run of `moo train-detector`) to compare with the shipped one
+    dets = {n: MiniOwlDetector.load(n) if Path(n).is_dir() else make_detector(n) for n in args.detectors.split(",") if n}
     if args.sweep:
         from openmoo.detect.bench import threshold_sweep
 
@@ -347,7 +351,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     bdt = sub.add_parser("bench-detector", help="detector hit rates by query type and split, rejection, latency")
     bdt.add_argument("--scenes", type=int, default=500)
-    bdt.add_argument("--detectors", default="miniowl")
+    bdt.add_argument("--detectors", default="miniowl", help="comma-separated backend names or miniowl weights folders")
     bdt.add_argument("--no-owlvit-timing", action="store_true")
     bdt.add_argument("--sweep", metavar="T1,T2,...", help="instead: hit/rejection rates per score threshold (logits) on calibration scenes")
     bdt.add_argument("--json", action="store_true")

@@ -212,3 +212,18 @@ def test_train_detector_smoke_run_with_lying_scenes(tmp_path):
                  "--out", str(out)]) == 0
     det = MiniOwlDetector.load(out)
     assert len(det.detect(np.zeros((128, 128, 3), np.uint8), ["An image of a red soda can"])) == 1
+
+
+def test_bench_detector_compares_a_weights_folder_with_the_shipped_one(tmp_path, capsys):
+    import json
+
+    from openmoo.cli import main
+
+    out = tmp_path / "owl"
+    assert main(["train-detector", "--steps", "1", "--batch", "2", "--render-workers", "0", "--out", str(out)]) == 0
+    capsys.readouterr()
+    assert main(["bench-detector", "--scenes", "2", "--detectors", f"miniowl,{out}", "--no-owlvit-timing", "--json"]) == 0
+    rep = json.loads(capsys.readouterr().out)
+    assert set(rep["results"]) == {"miniowl", str(out), "oracle"}
+    for name in ("miniowl", str(out)):
+        assert rep["results"][name]["description"]["total"] >= 1 and rep["results"][name]["lying_object"]["total"] >= 1
