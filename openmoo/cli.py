@@ -19,7 +19,6 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from pathlib import Path
 
 
 def _catalog(args) -> int:
@@ -187,11 +186,7 @@ def _bench_detector(args) -> int:
 
     from openmoo.detect import make_detector
     from openmoo.detect.bench import bench_detector, format_report, latency_ms, owlvit_b32_latency_ms
-
-    from openmoo.detect.miniowl import MiniOwlDetector
-
-    # a name, or a miniowl weights folder (a run of `moo train-detector`) to compare with the shipped one
-    dets = {n: MiniOwlDetector.load(n) if Path(n).is_dir() else make_detector(n) for n in args.detectors.split(",") if n}
+    dets = {n: make_detector(n) for n in args.detectors.split(",") if n}
     if args.sweep:
         from openmoo.detect.bench import threshold_sweep
 
@@ -256,7 +251,7 @@ def build_parser() -> argparse.ArgumentParser:
     r = sub.add_parser("run", help="run one instruction in the simulator and record a video")
     r.add_argument("instruction", help='e.g. "pick red soda can"')
     r.add_argument("--policy", default="moo", help="moo (shipped, default), rt1, vima_like, a checkpoint folder, or expert")
-    r.add_argument("--detector", default="miniowl", help="miniowl (shipped, default), oracle, owlvit, owlv2")
+    r.add_argument("--detector", default="miniowl", help="miniowl (shipped, default), oracle, owlvit, owlv2, or a miniowl weights folder")
     r.add_argument("--seed", type=int, default=0)
     r.add_argument("--scene-objects", nargs="+", metavar="OBJ", help="distractors to put in the scene")
     r.add_argument("--variant", default="default", help="scene variant (table texture, environment)")
@@ -322,7 +317,7 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--splits", default="seen,unseen_object,unseen_category")
     ev.add_argument("--episodes", type=int, default=50, help="episodes per skill x split")
     ev.add_argument("--workers", type=int, default=1)
-    ev.add_argument("--detector", default="miniowl", help="miniowl | oracle | owlvit | owlv2")
+    ev.add_argument("--detector", default="miniowl", help="miniowl | oracle | owlvit | owlv2 | a miniowl weights folder")
     ev.add_argument("--variant", default="default", help="robustness variant: table_checker, dark_room, open_world_objects, ...")
     ev.add_argument("--seed", type=int, default=2_000_000, help="first evaluation seed (collection seeds start at 0)")
     ev.add_argument("--videos", type=int, default=1, help="videos of successes and of failures per cell and worker")

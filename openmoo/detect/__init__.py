@@ -12,6 +12,7 @@ Backends: ``oracle`` (ground truth from segmentation: build ``OracleDetector(seg
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Callable
 
 from openmoo.detect.base import Detection, Detector, DetectorError, ImageQuery, QueryResult, strip_prompt
@@ -46,12 +47,15 @@ def register_detector(name: str, factory: Callable[..., Detector]) -> None:
 
 
 def make_detector(name: str, **kwargs) -> Detector:
+    """A backend by name, or a miniowl weights folder (a run of `moo train-detector`) by its path."""
     if name == "oracle":
         raise DetectorError("the oracle needs the scene's segmentation: build OracleDetector(seg, descriptions)")
+    if name not in DETECTORS and Path(name).is_dir():
+        return _miniowl(path=name, **kwargs)
     try:
         factory = DETECTORS[name]
     except KeyError:
-        raise DetectorError(f"unknown detector {name!r}; valid: oracle, {', '.join(DETECTORS)}") from None
+        raise DetectorError(f"unknown detector {name!r}; valid: oracle, {', '.join(DETECTORS)}, or a miniowl weights folder") from None
     return factory(**kwargs)
 
 
