@@ -30,7 +30,6 @@ import torch.nn.functional as F
 from openmoo.catalog import load_catalog
 from openmoo.detect.heldout import HELDOUT_OBJECTS, HELDOUT_PARAPHRASE, training_phrasings
 from openmoo.detect.miniowl import FORMAT_VERSION, MiniOwl, cxcywh_to_xyxy, exemplar_canvas, image_query_vector
-
 from openmoo.detect.scenes import MIN_PIXELS, crop, hard_distractors, render_scene
 
 VERSION = "2"  # bump when the recipe changes: detection caches are keyed by name-version
@@ -119,7 +118,8 @@ def giou(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
 def noisy_text(emb: torch.Tensor, norm: float, generator: torch.Generator | None = None) -> torch.Tensor:
     """Unit text embeddings moved by isotropic noise of the given norm and renormalised (0.5 keeps a
     cosine of ~0.89 to the original): the projection learns to answer for a neighbourhood of each
-    trained phrase rather than its exact point, which is where unseen synonyms land."""
+    trained phrase rather than its exact point, meant to cover where unseen synonyms land (together
+    with the extra colour words: synonyms went from 42.5 to 53.2 %, the two not measured apart)."""
     if norm <= 0:
         return emb
     noise = torch.randn(emb.shape, generator=generator, dtype=emb.dtype) * (norm / emb.shape[-1] ** 0.5)
