@@ -191,17 +191,14 @@ def _run_job(job: Job) -> dict:
 
 
 def _episode_video(rec: dict, frames: list, boxes, folder: Path) -> Path:
-    from PIL import Image
-
-    from openmoo.video import box_centres, caption, draw_detections, draw_dots, write_video
+    from openmoo.video import box_centres, caption, draw_detections, draw_dots, upscale, write_video
 
     names = rec["queries"]
     scale = 2
     first = draw_detections(frames[0], boxes or [], names, scale=scale)
     out = [caption(first, [rec["instruction"], "detections + mask dots"])] * 5
     dots = box_centres(boxes, scale)
-    big = lambda f: np.asarray(Image.fromarray(f).resize((f.shape[1] * scale, f.shape[0] * scale), Image.NEAREST))  # noqa: E731
-    out += [caption(draw_dots(big(f), dots), [rec["instruction"], f"step {t}"]) for t, f in enumerate(frames)]
+    out += [caption(draw_dots(np.asarray(upscale(f, scale)), dots), [rec["instruction"], f"step {t}"]) for t, f in enumerate(frames)]
     verdict = f"{'SUCCESS' if rec['success'] else 'FAILURE'}: {rec['reason']}"
     out += [caption(frames[-1], [rec["instruction"], verdict[:48]], scale=scale)] * 8
     variant = "" if rec["variant"] == "default" else f"-{rec['variant']}"
@@ -425,6 +422,8 @@ def evaluate_many(policies: list[str], skills: list[str], splits: list[str], epi
 def learning_curve(run: str | Path, skills: list[str], splits: list[str], episodes: int, out: str | Path | None = None, **kw) -> dict:
     """Closed-loop success against training time: every checkpoint kept under RUN/checkpoints
     (``moo train --keep-every N``) and the final one, evaluated under the same seeds."""
+    from openmoo.policy import train_seconds
+
     run = Path(run)
     out = Path(out) if out else run / "curve"
     ckpts = {int(p.name.split("-")[1]): p for p in (run / "checkpoints").glob("step-*") if (p / "model.safetensors").exists()}
@@ -436,7 +435,7 @@ def learning_curve(run: str | Path, skills: list[str], splits: list[str], episod
     for step in sorted(ckpts):
         meta = json.loads((ckpts[step] / "config.json").read_text())
         s = evaluate(str(ckpts[step]), skills, splits, episodes, out=out / f"step-{step}", **kw)
-        points.append({"step": step, "train_minutes": meta.get("train_seconds", meta.get("train_seconds_this_run", 0)) / 60, "split_mean": s["split_mean"],
+        points.append({"step": step, "train_minutes": train_seconds(meta) / 60, "split_mean": s["split_mean"],
                        "cells": {k: {"success": c["success"], "episodes": c["episodes"]} for k, c in s["cells"].items()}})
     curve = {"run": str(run), "skills": skills, "splits": splits, "episodes_per_cell": episodes, "points": points}
     (out / "curve.json").write_text(json.dumps(curve, indent=1))

@@ -30,7 +30,7 @@ import torch
 from openmoo.data.dataset import Dataset, window_indices
 from openmoo.instruction import parse
 from openmoo.mask import ObjectNotFound, render_mask
-from openmoo.policy import load_policy, make_policy, preset, save_policy
+from openmoo.policy import load_policy, make_policy, preset, save_policy, train_seconds
 
 
 # ------------------------------------------------------------------------------ masks
@@ -181,7 +181,8 @@ def train(args: argparse.Namespace) -> Path:
     loader = torch.utils.data.DataLoader(source, batch_size=args.batch, num_workers=args.loader_workers)
     metrics_path = out / "metrics.csv"
     if rank == 0 and metrics_path.exists() and metrics_path.stat().st_size:  # rows logged after the checkpoint we resume from (or all, when starting over) go
-        rows = list(csv.reader(open(metrics_path)))
+        with open(metrics_path, newline="") as f:
+            rows = list(csv.reader(f))
         keep = [r for r in rows[1:] if step and int(r[0]) <= step]
         with open(metrics_path, "w", newline="") as f:
             csv.writer(f).writerows(rows[:1] + keep)
@@ -258,8 +259,7 @@ def _meta(policy, step: int, args, ds: Dataset, seconds: float) -> dict:
 
 
 def _prior_seconds(policy) -> float:
-    meta = getattr(policy, "meta", {})  # set when the policy was loaded from a checkpoint (--resume)
-    return float(meta.get("train_seconds", meta.get("train_seconds_this_run", 0.0)))
+    return train_seconds(getattr(policy, "meta", {}))  # meta is set when the policy was loaded from a checkpoint (--resume)
 
 
 def _save(policy, opt, step: int, out: Path, args, ds: Dataset, seconds: float) -> None:

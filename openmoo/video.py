@@ -8,11 +8,15 @@ import numpy as np
 from PIL import Image, ImageDraw, ImageFont
 
 
+def upscale(frame: np.ndarray, scale: int) -> Image.Image:
+    """The frame as an image, enlarged ``scale`` times with nearest-neighbour pixels."""
+    im = Image.fromarray(frame)
+    return im if scale == 1 else im.resize((im.width * scale, im.height * scale), Image.NEAREST)
+
+
 def caption(frame: np.ndarray, lines: list[str], scale: int = 1) -> np.ndarray:
     """Draw text lines on a dark band at the top of an RGB frame."""
-    im = Image.fromarray(frame)
-    if scale != 1:
-        im = im.resize((im.width * scale, im.height * scale), Image.NEAREST)
+    im = upscale(frame, scale)
     draw = ImageDraw.Draw(im)
     font = ImageFont.load_default()
     h = 12 * len(lines) + 4
@@ -28,11 +32,7 @@ BOX_COLOURS = [(255, 40, 40), (40, 120, 255), (40, 200, 80), (230, 180, 30)]
 def draw_detections(frame: np.ndarray, boxes: list, labels: list[str], scale: int = 1, scores: list | None = None) -> np.ndarray:
     """Boxes (x0, y0, x1, y1 in the frame's pixels; None = not found) with their labels, and the
     mask's dots at the box centres (white, outlined in the box colour: 1.0 first object, 0.5 second)."""
-    from PIL import ImageDraw
-
-    im = Image.fromarray(frame)
-    if scale != 1:
-        im = im.resize((im.width * scale, im.height * scale), Image.NEAREST)
+    im = upscale(frame, scale)
     draw = ImageDraw.Draw(im)
     for k, (box, label) in enumerate(zip(boxes, labels)):
         c = BOX_COLOURS[k % len(BOX_COLOURS)]
@@ -52,8 +52,6 @@ def draw_detections(frame: np.ndarray, boxes: list, labels: list[str], scale: in
 def draw_dots(frame: np.ndarray, points: list, radius: int = 3) -> np.ndarray:
     """Mark the mask's dots (x, y in the frame's pixels; None skipped) with small rings: what the
     policy was told, drawn on every frame of a rollout video."""
-    from PIL import ImageDraw
-
     im = Image.fromarray(frame)
     draw = ImageDraw.Draw(im)
     for k, pt in enumerate(points):
@@ -66,7 +64,10 @@ def draw_dots(frame: np.ndarray, points: list, radius: int = 3) -> np.ndarray:
 
 
 def box_centres(boxes: list | None, scale: float = 1.0) -> list:
-    return [None if b is None else ((b[0] + b[2]) / 2 * scale, (b[1] + b[3]) / 2 * scale) for b in (boxes or [])]
+    """The mask's dot positions (box centres, see :func:`openmoo.mask.box_centre`) scaled to a video frame."""
+    from openmoo.mask import box_centre
+
+    return [None if b is None else tuple(v * scale for v in box_centre(b)) for b in (boxes or [])]
 
 
 def write_video(path: str | Path, frames: list[np.ndarray], fps: int = 10) -> Path:

@@ -70,6 +70,12 @@ def save_policy(policy: TokenPolicy, folder: str | Path, extra: dict | None = No
     return folder
 
 
+def train_seconds(meta: dict) -> float:
+    """Wall-clock training time of a checkpoint over every run that led to it (checkpoints written
+    before resumed runs were summed carry only ``train_seconds_this_run``)."""
+    return float(meta.get("train_seconds", meta.get("train_seconds_this_run", 0.0)))
+
+
 def load_policy(folder: str | Path, device: str = "cpu") -> TokenPolicy:
     from openmoo.checkpoint import CONFIG, load_into, read_folder
 
@@ -98,4 +104,4 @@ def load_named(ref: str | Path, device: str = "cpu") -> TokenPolicy:
     raise CheckpointError(f"{ref!r} is neither a shipped policy ({', '.join(SHIPPED)}, or expert where allowed) nor a checkpoint folder")
 
 
-__all__ = ["CheckpointError", "POLICY_CLASSES", "PRESETS", "PolicyConfig", "TokenPolicy", "load_named", "load_policy", "make_policy", "preset", "save_policy"]
+__all__ = ["CheckpointError", "POLICY_CLASSES", "PRESETS", "PolicyConfig", "TokenPolicy", "load_named", "load_policy", "make_policy", "preset", "save_policy", "train_seconds"]
