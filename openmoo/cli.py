@@ -48,7 +48,7 @@ def _catalog(args) -> int:
 
 
 def _run(args) -> int:
-    from openmoo.rollout import run_instruction
+    from openmoo.run import run_instruction
 
     res = run_instruction(args.instruction, policy=args.policy, detector=args.detector, seed=args.seed, distractors=args.scene_objects,
                           variant=args.variant, video=args.video, catalog_files=tuple(args.catalog))
@@ -67,7 +67,7 @@ def _run(args) -> int:
 
 
 def _bench_expert(args) -> int:
-    from openmoo.sim.bench import bench_expert, format_report
+    from openmoo.bench_expert import bench_expert, format_report
 
     skills = args.skills.split(",")
     splits = args.splits.split(",")
@@ -147,7 +147,7 @@ def _bench_policy(args) -> int:
 
 
 def _train_detector(args) -> int:
-    from openmoo.detect.train_miniowl import train
+    from openmoo.detect.training.train import train
 
     print(f"weights: {train(args)}")
     return 0
@@ -185,10 +185,10 @@ def _bench_detector(args) -> int:
     import numpy as np
 
     from openmoo.detect import make_detector
-    from openmoo.detect.bench import bench_detector, format_report, latency_ms, owlvit_b32_latency_ms
+    from openmoo.detect.training.bench import bench_detector, format_report, latency_ms, owlvit_b32_latency_ms
     dets = {n: make_detector(n) for n in args.detectors.split(",") if n}
     if args.sweep:
-        from openmoo.detect.bench import threshold_sweep
+        from openmoo.detect.training.bench import threshold_sweep
 
         thresholds = [float(t) for t in args.sweep.split(",")]
         for n, d in dets.items():
@@ -209,9 +209,11 @@ def _bench_detector(args) -> int:
 
 
 def _eval(args) -> int:
-    from openmoo.evaluate import ALL_SKILLS, ALL_SPLITS, evaluate_many, format_comparison, format_table, parse_list
+    from openmoo.evaluate import ALL_SPLITS, evaluate_many, parse_list
+    from openmoo.reports import format_comparison, format_table
+    from openmoo.sim.skills import SKILLS
 
-    skills = parse_list(args.skills, ALL_SKILLS, "skill")
+    skills = parse_list(args.skills, tuple(SKILLS), "skill")
     splits = parse_list(args.splits, ALL_SPLITS + ("train",), "split")
     res = evaluate_many(args.policy, skills, splits, args.episodes, args.out, detector=args.detector, variant=args.variant,
                         workers=args.workers, seed=args.seed, videos=args.videos, resume=not args.no_resume)
@@ -227,14 +229,64 @@ def _eval(args) -> int:
 
 
 def _learning_curve(args) -> int:
-    from openmoo.evaluate import ALL_SKILLS, ALL_SPLITS, learning_curve, parse_list
+    from openmoo.evaluate import ALL_SPLITS, learning_curve, parse_list
+    from openmoo.sim.skills import SKILLS
 
-    skills = parse_list(args.skills, ALL_SKILLS, "skill")
+    skills = parse_list(args.skills, tuple(SKILLS), "skill")
     splits = parse_list(args.splits, ALL_SPLITS, "split")
     curve = learning_curve(args.run, skills, splits, args.episodes, args.out, detector=args.detector, workers=args.workers, videos=0)
     out = args.out or f"{args.run}/curve"
     print(open(f"{out}/curve.md").read() + f"chart: {out}/curve.png")
     return 0 if curve["points"] else 1
+
+
+# ------------------------------------------------------------------------------ names, read from the registries
+def _skills() -> str:
+    from openmoo.sim.skills import SKILLS
+
+    return ", ".join(SKILLS)
+
+
+def _variants() -> str:
+    from openmoo.sim.variants import VARIANTS
+
+    return ", ".join(VARIANTS)
+
+
+def _mixes() -> str:
+    from openmoo.data.collect import MIXES
+
+    return ", ".join(MIXES)
+
+
+def _detectors() -> str:
+    from openmoo.detect import DETECTORS
+
+    return ", ".join(DETECTORS)
+
+
+def _mask_sources() -> str:
+    from openmoo.mask import NO_MASK
+
+    return f"{_detectors()}, oracle (ground truth), {NO_MASK} (an all-zero mask)"
+
+
+def _kinds() -> str:
+    from openmoo.policy import POLICY_CLASSES
+
+    return ", ".join(POLICY_CLASSES)
+
+
+def _presets() -> str:
+    from openmoo.policy import PRESETS
+
+    return ", ".join(PRESETS)
+
+
+def _shipped() -> str:
+    from openmoo.policy import shipped_policies
+
+    return ", ".join(shipped_policies())
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -250,11 +302,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     r = sub.add_parser("run", help="run one instruction in the simulator and record a video")
     r.add_argument("instruction", help='e.g. "pick red soda can"')
-    r.add_argument("--policy", default="moo", help="moo (shipped, default), rt1, vima_like, a checkpoint folder, or expert")
-    r.add_argument("--detector", default="miniowl", help="miniowl (shipped, default), oracle, owlvit, owlv2, or a miniowl weights folder")
+    r.add_argument("--policy", default="moo", help=f"a shipped policy ({_shipped()}; default moo), a checkpoint folder, or expert")
+    r.add_argument("--detector", default="miniowl", help=f"mask source: {_mask_sources()} (default miniowl), or a miniowl weights folder")
     r.add_argument("--seed", type=int, default=0)
     r.add_argument("--scene-objects", nargs="+", metavar="OBJ", help="distractors to put in the scene")
-    r.add_argument("--variant", default="default", help="scene variant (table texture, environment)")
+    r.add_argument("--variant", default="default", help=f"scene variant: {_variants()}")
     r.add_argument("--video", metavar="PATH", help="write an .mp4 or .gif (and a .png of the first frame)")
     r.add_argument("--catalog", action="append", default=[], metavar="FILE")
     r.add_argument("--json", action="store_true")
@@ -271,9 +323,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     c = sub.add_parser("collect", help="collect scripted-expert demonstrations (parallel, resumable)")
     c.add_argument("--out", required=True, metavar="DIR")
-    c.add_argument("--skills", help="comma-separated skills, e.g. pick,move_near")
+    c.add_argument("--skills", help=f"comma-separated skills: {_skills()}")
     c.add_argument("--split", default="train")
-    c.add_argument("--mix", help="a preset instead of --skills/--split: 'paper' (core objects in every skill, diverse in pick)")
+    c.add_argument("--mix", help=f"a preset instead of --skills/--split: {_mixes()} (paper: core objects in every skill, diverse in pick)")
     c.add_argument("--episodes", type=int, required=True)
     c.add_argument("--workers", type=int, default=1)
     c.add_argument("--seed", type=int, default=0)
@@ -299,12 +351,12 @@ def build_parser() -> argparse.ArgumentParser:
     t.set_defaults(fn=_train)
 
     bp = sub.add_parser("bench-policy", help="parameters, FLOPs, latency per control step, training samples/s")
-    bp.add_argument("--presets", default="moo-cpu,moo-2m,moo-10m,moo-111m")
-    bp.add_argument("--kinds", default="moo", help="comma-separated: moo,rt1,vima_like")
+    bp.add_argument("--presets", default="moo-cpu,moo-2m,moo-10m,moo-111m", help=f"comma-separated presets: {_presets()}")
+    bp.add_argument("--kinds", default="moo", help=f"comma-separated policy kinds: {_kinds()}")
     bp.add_argument("--json", action="store_true")
     bp.set_defaults(fn=_bench_policy)
 
-    from openmoo.detect.train_miniowl import add_arguments as detector_arguments
+    from openmoo.detect.training.train import add_arguments as detector_arguments
 
     td = sub.add_parser("train-detector", help="train the embedded miniowl detector on rendered scenes")
     detector_arguments(td)
@@ -312,13 +364,13 @@ def build_parser() -> argparse.ArgumentParser:
 
     ev = sub.add_parser("eval", help="closed-loop success per skill x split, tables, chart, videos (parallel, resumable)")
     ev.add_argument("--policy", action="append", required=True, metavar="NAME|DIR",
-                    help="shipped policy (moo, rt1, vima_like), a checkpoint folder, or expert; repeat to compare")
-    ev.add_argument("--skills", default="all", help="comma-separated skills or all")
+                    help=f"a shipped policy ({_shipped()}), a checkpoint folder, or expert; repeat to compare")
+    ev.add_argument("--skills", default="all", help=f"comma-separated skills or all: {_skills()}")
     ev.add_argument("--splits", default="seen,unseen_object,unseen_category")
     ev.add_argument("--episodes", type=int, default=50, help="episodes per skill x split")
     ev.add_argument("--workers", type=int, default=1)
-    ev.add_argument("--detector", default="miniowl", help="miniowl | oracle | owlvit | owlv2 | a miniowl weights folder")
-    ev.add_argument("--variant", default="default", help="robustness variant: table_checker, dark_room, open_world_objects, ...")
+    ev.add_argument("--detector", default="miniowl", help=f"mask source: {_mask_sources()}, or a miniowl weights folder")
+    ev.add_argument("--variant", default="default", help=f"robustness variant: {_variants()}")
     ev.add_argument("--seed", type=int, default=2_000_000, help="first evaluation seed (collection seeds start at 0)")
     ev.add_argument("--videos", type=int, default=1, help="videos of successes and of failures per cell and worker")
     ev.add_argument("--out", default="results/eval", metavar="DIR")
@@ -339,14 +391,14 @@ def build_parser() -> argparse.ArgumentParser:
     dt = sub.add_parser("detect", help="detect described objects in an image; draw boxes and mask dots")
     dt.add_argument("image")
     dt.add_argument("descriptions", nargs="+", help='e.g. "red soda can" "blue plastic bowl"')
-    dt.add_argument("--detector", default="miniowl", help="miniowl | owlvit | owlv2")
+    dt.add_argument("--detector", default="miniowl", help=f"backend: {_detectors()}")
     dt.add_argument("--weights", help="weights folder (miniowl) or model id/folder (owlvit, owlv2)")
     dt.add_argument("--out", help="PNG to write (default detections.png)")
     dt.set_defaults(fn=_detect)
 
     bdt = sub.add_parser("bench-detector", help="detector hit rates by query type and split, rejection, latency")
     bdt.add_argument("--scenes", type=int, default=500)
-    bdt.add_argument("--detectors", default="miniowl", help="comma-separated backend names or miniowl weights folders")
+    bdt.add_argument("--detectors", default="miniowl", help=f"comma-separated backends ({_detectors()}) or miniowl weights folders")
     bdt.add_argument("--no-owlvit-timing", action="store_true")
     bdt.add_argument("--sweep", metavar="T1,T2,...", help="instead: hit/rejection rates per score threshold (logits) on calibration scenes")
     bdt.add_argument("--json", action="store_true")

@@ -11,6 +11,8 @@ from __future__ import annotations
 import numpy as np
 
 VALUES = (1.0, 0.5)  # first object, second object
+# the no-grounding control: a policy that reads a mask is given (and trained on) an all-zero one
+NO_MASK = "none"
 
 
 class ObjectNotFound(ValueError):

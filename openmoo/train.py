@@ -21,97 +21,14 @@ import math
 import os
 import sys
 import time
-from collections import OrderedDict
 from pathlib import Path
 
 import numpy as np
 import torch
 
-from openmoo.data.dataset import Dataset, window_indices
-from openmoo.instruction import parse
-from openmoo.mask import ObjectNotFound, render_mask
-from openmoo.policy import load_policy, make_policy, preset, save_policy, train_seconds
-
-
-# ------------------------------------------------------------------------------ masks
-def episode_masks(ds: Dataset, detector: str, size: int) -> list[np.ndarray | None]:
-    """One mask per episode from the detector on frame 0, cached on disk; None when not found."""
-    from openmoo.detect import detector_tag, first_frame_boxes
-
-    cache_dir = ds.root / "detections" / detector_tag(detector)
-    cache_dir.mkdir(parents=True, exist_ok=True)
-    out = []
-    for i, path in enumerate(ds.paths):
-        f = cache_dir / f"{path.stem}.json"
-        if f.exists():
-            rec = json.loads(f.read_text())
-        else:
-            ep = ds.episode(i)
-            rgb0 = ep.rgb(0)
-            boxes = first_frame_boxes(detector, rgb0, ep.meta["target_names"], seg=ep.seg0() if detector == "oracle" else None)
-            rec = {"detector": detector_tag(detector), "queries": ep.meta["target_names"], "boxes": boxes, "image_size": int(rgb0.shape[0])}
-            tmp = f.with_suffix(f".tmp{os.getpid()}")  # DDP ranks may write the same entry: each its own tmp
-            tmp.write_text(json.dumps(rec))
-            os.replace(tmp, f)
-        try:
-            out.append(render_mask(rec["boxes"], size, rec["image_size"]))
-        except ObjectNotFound:
-            out.append(None)
-    return out
-
-
-# ------------------------------------------------------------------------------ windows
-class WindowSource(torch.utils.data.IterableDataset):
-    """Endless random training windows: (episode, step) uniform over steps of usable episodes.
-
-    Frames come from the dataset's decoded frame store (``Dataset.frame_store``), labels from
-    arrays held in memory, so a window costs an index, not six PNG decodes."""
-
-    def __init__(self, root: str, history: int, masks: list, langs: np.ndarray, seed: int, augment: bool):
-        self.root, self.history, self.masks, self.langs = root, history, masks, langs
-        self.seed, self.augment = seed, augment
-
-    def __iter__(self):
-        from openmoo.policy.tokenizer import ActionTokenizer
-
-        ds = Dataset(self.root)
-        frames, offsets = ds.frame_store(progress=False)
-        tok = ActionTokenizer()
-        labels = {k: np.concatenate([ds.episode(i).array(k) for i in range(len(ds))]) for k in ("proprio", "action", "terminate")}
-        labels["action"] = tok.encode(labels["action"])
-        labels["terminate"] = labels["terminate"].astype(np.int64)
-        info = torch.utils.data.get_worker_info()
-        rng = np.random.default_rng([self.seed, info.id if info else 0])
-        usable = np.array([i for i in range(len(ds)) if self.masks[i] is not None])
-        lengths = np.diff(offsets)[usable].astype(float)
-        p = lengths / lengths.sum()
-        while True:
-            i = int(usable[rng.choice(len(usable), p=p)])
-            t = int(rng.integers(offsets[i + 1] - offsets[i]))
-            idx, pad = window_indices(t, self.history)
-            rows = offsets[i] + idx
-            rgb, mask = frames[rows], self.masks[i]
-            if self.augment:
-                rgb, mask = augment(rgb, mask, rng)
-            yield {
-                "rgb": torch.from_numpy(np.ascontiguousarray(rgb)),
-                "mask": torch.from_numpy(mask),
-                "lang": torch.from_numpy(self.langs[i]),
-                "proprio": torch.from_numpy(labels["proprio"][rows]),
-                "action": torch.from_numpy(labels["action"][rows]),
-                "terminate": torch.from_numpy(labels["terminate"][rows]),
-                "valid": torch.from_numpy(~pad),
-            }
-
-
-def augment(rgb: np.ndarray, mask: np.ndarray, rng: np.random.Generator, shift: int = 6) -> tuple[np.ndarray, np.ndarray]:
-    """The same random shift for all frames and the mask; brightness/contrast jitter."""
-    dy, dx = rng.integers(-shift, shift + 1, 2)
-    rgb = np.roll(rgb, (dy, dx), axis=(1, 2))
-    mask = np.roll(mask, (dy, dx), axis=(0, 1))
-    gain, bias = rng.uniform(0.85, 1.15), rng.uniform(-0.08, 0.08) * 255
-    rgb = np.clip(rgb.astype(np.float32) * gain + bias, 0, 255).astype(np.uint8)
-    return rgb, mask
+from openmoo.data.dataset import Dataset
+from openmoo.policy import POLICY_CLASSES, load_policy, make_policy, preset, save_policy, train_seconds
+from openmoo.windows import METRICS, ValidationSet, WindowSource, dataset_langs, dataset_masks
 
 
 # ------------------------------------------------------------------------------ the loop
@@ -146,19 +63,18 @@ def train(args: argparse.Namespace) -> Path:
     ds = Dataset(args.data)
     if len(ds) == 0:
         raise ValueError(f"{args.data} has no episodes")
-    if policy.uses_mask:
-        masks = episode_masks(ds, args.detector, cfg.image_size)
-        missed = sum(m is None for m in masks)
-        if missed == len(masks):
-            raise ValueError(f"the {args.detector} detector found the instruction's objects in none of the {len(masks)} episodes")
-        if missed and rank == 0:
-            print(f"{args.detector}: objects not found in {missed}/{len(masks)} first frames; those episodes are left out", file=sys.stderr)
-    else:  # RT-1 reads no mask; the loader still yields one so every policy gets the same batch
-        masks = [np.zeros((cfg.image_size, cfg.image_size), np.float32)] * len(ds)
-    from openmoo.text import TextEncoder
-
-    texts = [policy.language_text(parse(m["instruction"])) for m in ds.metas]
-    langs = TextEncoder.shared().embed(texts)
+    masks = dataset_masks(ds, policy, args.detector)
+    missed = sum(m is None for m in masks)
+    if missed == len(masks):
+        raise ValueError(f"the {args.detector} detector found the instruction's objects in none of the {len(masks)} episodes")
+    if missed and rank == 0:
+        print(f"{args.detector}: objects not found in {missed}/{len(masks)} first frames; those episodes are left out", file=sys.stderr)
+    langs = dataset_langs(ds, policy)
+    val = None
+    if args.val_data and rank == 0:
+        val = ValidationSet(args.val_data, policy, args.detector, max_windows=args.val_windows)
+        print(f"validation: {len(val)} steps of {len(val.ds) - val.left_out} held-out episodes in {args.val_data}"
+              + (f" ({val.left_out} left out: objects not found)" if val.left_out else ""), file=sys.stderr)
 
     model = policy
     if world > 1:
@@ -180,19 +96,9 @@ def train(args: argparse.Namespace) -> Path:
     source = WindowSource(str(ds.root), cfg.history, masks, langs, args.seed + 1000 * rank + step, args.augment)
     loader = torch.utils.data.DataLoader(source, batch_size=args.batch, num_workers=args.loader_workers)
     metrics_path = out / "metrics.csv"
-    if rank == 0 and metrics_path.exists() and metrics_path.stat().st_size:  # rows logged after the checkpoint we resume from (or all, when starting over) go
-        with open(metrics_path, newline="") as f:
-            rows = list(csv.reader(f))
-        keep = [r for r in rows[1:] if step and int(r[0]) <= step]
-        with open(metrics_path, "w", newline="") as f:
-            csv.writer(f).writerows(rows[:1] + keep)
+    columns = TRAIN_COLUMNS + (val_columns(val) if val is not None else [])
+    log = MetricsLog(metrics_path, columns, resumed_step=step) if rank == 0 else None
     writer = _tensorboard(out) if rank == 0 else None
-    out.mkdir(parents=True, exist_ok=True)
-    new_file = not metrics_path.exists()
-    csv_f = open(metrics_path, "a", newline="") if rank == 0 else None
-    log = csv.writer(csv_f) if csv_f else None
-    if log and new_file:
-        log.writerow(["step", "loss", "action_loss", "terminate_loss", "token_accuracy", "lr", "samples_per_s", "elapsed_s"])
 
     from tqdm import tqdm
 
@@ -219,11 +125,21 @@ def train(args: argparse.Namespace) -> Path:
             rate = seen / (time.perf_counter() - t0)
             bar.update()
             bar.set_postfix(loss=f"{res['loss'].item():.3f}", acc=f"{res['token_accuracy'].item():.2f}", samples_s=f"{rate:.0f}")
-            if step % args.log_every == 0 or step == args.steps:
-                row = [step, *(round(res[k].item(), 5) for k in ("loss", "action_loss", "terminate_loss", "token_accuracy")),
-                       opt.param_groups[0]["lr"], round(rate, 1), round(time.perf_counter() - t0, 1)]
-                log.writerow(row)
-                csv_f.flush()
+            validate = val is not None and (step % args.val_every == 0 or step == args.steps)
+            if step % args.log_every == 0 or step == args.steps or validate:
+                row = {"step": step, **{k: round(res[k].item(), 5) for k in ("loss", "action_loss", "terminate_loss", "token_accuracy")},
+                       "lr": opt.param_groups[0]["lr"], "samples_per_s": round(rate, 1), "elapsed_s": round(time.perf_counter() - t0, 1),
+                       "train_minutes": round((_prior_seconds(policy) + time.perf_counter() - t0) / 60, 2)}
+                if validate:
+                    row |= {f"val_{k}": round(v, 5) for k, v in val.measure(policy).items()}
+                    bar.write(f"step {step}: validation translation error {row['val_trans_cm']:.2f} cm "
+                              f"({100 * row['val_trans_rel']:.0f} % of the label), gripper {100 * row['val_grip_acc']:.1f} %, "
+                              f"terminate recall {100 * row['val_term_recall']:.0f} %")
+                log.write(row)
+                if validate:
+                    from openmoo.reports import plot_training
+
+                    plot_training(metrics_path, out / "learning.png")
                 if writer:
                     for k in ("loss", "token_accuracy"):
                         writer.add_scalar(k, res[k].item(), step)
@@ -232,13 +148,48 @@ def train(args: argparse.Namespace) -> Path:
             if args.keep_every and step % args.keep_every == 0:  # for learning curves (moo learning-curve)
                 save_policy(policy, out / "checkpoints" / f"step-{step}", _meta(policy, step, args, ds, time.perf_counter() - t0))
     bar.close()
-    if csv_f:
-        csv_f.close()
+    if log:
+        log.close()
     if world > 1:
         import torch.distributed as dist
 
         dist.destroy_process_group()
     return out
+
+
+TRAIN_COLUMNS = ["step", "loss", "action_loss", "terminate_loss", "token_accuracy", "lr", "samples_per_s", "elapsed_s", "train_minutes"]
+
+
+def val_columns(val: ValidationSet) -> list[str]:
+    skills = sorted(set(val.skills[i] for i, _ in val.pairs))
+    return [f"val_{k}" for k in METRICS] + [f"val_{s}/{k}" for s in skills for k in METRICS]
+
+
+class MetricsLog:
+    """``metrics.csv``: one row per logged step; validation columns filled on validation steps.
+
+    On resume, rows after the checkpoint's step are dropped (they will be trained again) and the
+    file is rewritten with this run's columns; starting over empties it."""
+
+    def __init__(self, path: Path, columns: list[str], resumed_step: int):
+        rows: list[dict] = []
+        if path.exists() and path.stat().st_size and resumed_step:
+            with open(path, newline="") as f:
+                rows = [r for r in csv.DictReader(f) if int(r["step"]) <= resumed_step]
+            columns = columns + [c for c in (rows[0] if rows else {}) if c not in columns]
+        path.parent.mkdir(parents=True, exist_ok=True)
+        self.file = open(path, "w", newline="")
+        self.writer = csv.DictWriter(self.file, columns, restval="", extrasaction="ignore")
+        self.writer.writeheader()
+        self.writer.writerows(rows)
+        self.file.flush()
+
+    def write(self, row: dict) -> None:
+        self.writer.writerow(row)
+        self.file.flush()
+
+    def close(self) -> None:
+        self.file.close()
 
 
 def _meta(policy, step: int, args, ds: Dataset, seconds: float) -> dict:
@@ -284,7 +235,7 @@ def _tensorboard(out: Path):
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--data", required=True, metavar="DIR")
-    p.add_argument("--policy", default="moo", choices=["moo", "rt1", "vima_like"])
+    p.add_argument("--policy", default="moo", choices=list(POLICY_CLASSES))
     p.add_argument("--preset", default="moo-cpu", help="size preset: moo-cpu, moo-2m, moo-10m, moo-111m")
     p.add_argument("--history", type=int, default=6)
     p.add_argument("--detector", default="miniowl", help="masks from this detector on each first frame (miniowl, oracle, owlvit)")
@@ -302,6 +253,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--cpu", action="store_true", help="train on the CPU even if a GPU is present")
     p.add_argument("--log-every", type=int, default=10)
     p.add_argument("--save-every", type=int, default=500)
+    p.add_argument("--val-data", metavar="DIR", help="held-out episodes (another `moo collect` folder) for teacher-forced validation")
+    p.add_argument("--val-every", type=int, default=1000, help="validate every N steps (and at the last)")
+    p.add_argument("--val-windows", type=int, default=8000, help="at most this many validation steps (a fixed random subset)")
     p.add_argument("--keep-every", type=int, default=0, help="also keep a copy every N steps under OUT/checkpoints/step-N")
     p.add_argument("--recorded-command", default=None, help=argparse.SUPPRESS)
 

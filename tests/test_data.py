@@ -35,11 +35,11 @@ def test_round_trip(small):
     assert ep.array("proprio").shape == (ep.steps, 8) and ep.array("terminate")[-1] == 1
     assert (ep.seg0() == 0).sum() > 0  # the target is visible in the first frame
     # The stored frames are exactly what the camera saw (lossless), for the slot's seed.
+    from openmoo.episode import ExpertAgent
     from openmoo.sim import TabletopEnv
-    from openmoo.sim.expert import Expert
 
     skill, split = plan.slot(1)
-    rec = record_episode(TabletopEnv(skill=skill, split=split, segmentation=False), Expert(), plan.episode_seed(1, 0))
+    rec = record_episode(TabletopEnv(skill=skill, split=split, segmentation=False), ExpertAgent(), plan.episode_seed(1, 0))
     np.testing.assert_array_equal(rec.rgb[3], ep.rgb(3))
     np.testing.assert_array_equal(rec.action, ep.array("action"))
 

@@ -125,7 +125,7 @@ def test_owlvit_offline_without_weights_fails_fast_and_says_how():
 
 # ------------------------------------------------------------------ miniowl (the shipped weights)
 def test_heldout_vocabulary_never_appears_in_training_descriptions():
-    from openmoo.detect.train_miniowl import training_descriptions
+    from openmoo.detect.training.train import training_descriptions
 
     texts, index = training_descriptions(load_catalog())
     words = {w for d in texts for w in d.split()}
@@ -143,7 +143,7 @@ def test_heldout_vocabulary_never_appears_in_training_descriptions():
 def test_text_noise_keeps_unit_vectors_near_the_phrase():
     import torch
 
-    from openmoo.detect.train_miniowl import noisy_text
+    from openmoo.detect.training.train import noisy_text
 
     emb = torch.nn.functional.normalize(torch.randn(64, 384), dim=-1)
     assert torch.equal(noisy_text(emb, 0.0), emb)
@@ -154,7 +154,7 @@ def test_text_noise_keeps_unit_vectors_near_the_phrase():
 
 
 def test_hard_distractors_share_colour_or_category():
-    from openmoo.detect.scenes import hard_distractors
+    from openmoo.detect.training.scenes import hard_distractors
 
     cat = load_catalog()
     target = cat.get("red soda can")
@@ -164,7 +164,7 @@ def test_hard_distractors_share_colour_or_category():
 
 
 def test_miniowl_shipped_weights_find_objects_in_rendered_scenes():
-    from openmoo.detect.scenes import render_scene
+    from openmoo.detect.training.scenes import render_scene
     from openmoo.instruction import detector_prompt
 
     det = make_detector("miniowl")
@@ -190,7 +190,7 @@ def test_miniowl_weights_folder_errors(tmp_path):
 
 
 def test_threshold_sweep_trades_hits_for_rejection_monotonically():
-    from openmoo.detect.bench import threshold_sweep
+    from openmoo.detect.training.bench import threshold_sweep
     from openmoo.detect.miniowl import MiniOwlDetector
 
     det = MiniOwlDetector.load()

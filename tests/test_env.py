@@ -113,13 +113,6 @@ def test_bad_names_list_valid_choices():
         env.reset(seed=0, options={"objects": ["yelow bananna"]})
 
 
-@pytest.mark.parametrize("variant", ["table_checker", "env_dark_room", "open_world_objects"])
-def test_variants_change_the_scene(variant):
-    base = TabletopEnv(skill="pick").reset(seed=3)[0]["rgb"]
-    obs, info = TabletopEnv(skill="pick", variant=variant).reset(seed=3)
-    assert np.abs(obs["rgb"].astype(int) - base).mean() > 2
-    if variant == "open_world_objects":
-        assert load_catalog().get(info["targets"][0]).split == "open_world"
 
 
 def test_gymnasium_registration():

@@ -6,7 +6,7 @@ import json
 import pytest
 
 from openmoo.cli import main
-from openmoo.evaluate import summarize, wilson
+from openmoo.reports import summarize, wilson
 
 SKILLS = ["pick", "move_near", "knock_over", "place_upright", "place_into"]
 

@@ -3,16 +3,17 @@ import pytest
 
 from openmoo.catalog import SKILLS
 from openmoo.sim import TabletopEnv
-from openmoo.sim.expert import Expert, run_episode
+from openmoo.episode import ExpertAgent, run_episode
+from openmoo.sim.expert import Expert
 
 
 @pytest.mark.parametrize("skill", list(SKILLS))
 def test_expert_succeeds_on_a_seeded_sample(skill):
     env = TabletopEnv(skill=skill, segmentation=False)
     for split, seed in (("train", 0), ("train", 1), ("unseen_object", 2), ("unseen_category", 3)):
-        info = run_episode(env, Expert(), seed, options={"split": split})
-        assert info["success"], f"{split} seed {seed}: {info['instruction']}: {info['reason']}"
-        assert info["clipped_total"] == 0  # the expert stays within the action bounds
+        r = run_episode(env, ExpertAgent(), seed, options={"split": split})
+        assert r.success, f"{split} seed {seed}: {r.instruction}: {r.reason}"
+        assert r.clipped == 0  # the expert stays within the action bounds
 
 
 def test_expert_is_a_function_of_the_state():

@@ -5,11 +5,11 @@ import numpy as np
 import pytest
 import torch
 
-from openmoo.policy import CheckpointError, PolicyConfig, load_policy, make_policy, preset, save_policy
+from openmoo.policy import POLICY_CLASSES, CheckpointError, PolicyConfig, load_policy, make_policy, preset, save_policy
 from openmoo.policy.blocks import TransformerSpec
 from openmoo.policy.tokenizer import ActionTokenizer
 
-KINDS = ["moo", "rt1", "vima_like"]
+KINDS = list(POLICY_CLASSES)  # every registered policy kind
 LANG = np.random.default_rng(0).normal(size=384).astype(np.float32)
 
 
@@ -75,8 +75,10 @@ def test_presets_are_data_for_every_kind():
         assert preset("moo-cpu", kind).kind == kind
     with pytest.raises(ValueError, match="valid"):
         preset("moo-huge")
+    with pytest.raises(ValueError, match="unknown policy kind 'act'; valid: moo, rt1, vima_like"):
+        preset("moo-cpu", "act")
     with pytest.raises(ValueError, match="unknown policy kind"):
-        PolicyConfig(kind="act")
+        make_policy(PolicyConfig(kind="act"))
 
 
 def _episode(cfg, steps=5, seed=0):

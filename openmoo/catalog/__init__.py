@@ -30,10 +30,11 @@ from pathlib import Path
 
 import yaml
 
+from openmoo.instruction import TEMPLATES
 from openmoo.catalog.shapes import BUILDERS, COLORS, Shape, build_shape
 
 CATALOG_FORMAT = 1
-SKILLS = ("pick", "move_near", "knock_over", "place_upright", "place_into")
+SKILLS = tuple(TEMPLATES)  # the skill names are the instruction templates' (openmoo.instruction)
 ROLES = ("target", "reference", "container")
 BASE_SPLITS = ("core", "diverse", "unseen_object", "unseen_category", "open_world")
 SPLITS = ("train", "core", "diverse", "seen", "unseen_object", "unseen_category", "open_world")

@@ -80,6 +80,7 @@ def make_plan(skills: list[str] | None, split: str, mix: str | None, **kw) -> Pl
 
 def dataset_header(plan: Plan, episodes: int, command: str) -> dict:
     from openmoo.catalog import load_catalog
+    from openmoo import action
     from openmoo.sim import env as env_mod
     from openmoo.sim import scene
 
@@ -93,11 +94,11 @@ def dataset_header(plan: Plan, episodes: int, command: str) -> dict:
         "catalog": {"name": cat.name, "objects": len(cat)},
         "simulator": {
             "version": env_mod.SIM_VERSION,
-            "control_hz": env_mod.CONTROL_HZ,
+            "control_hz": action.CONTROL_HZ,
             "substeps": env_mod.SUBSTEPS,
             "timestep": scene.TIMESTEP,
-            "action_low": env_mod.ACTION_LOW.tolist(),
-            "action_high": env_mod.ACTION_HIGH.tolist(),
+            "action_low": action.ACTION_LOW.tolist(),
+            "action_high": action.ACTION_HIGH.tolist(),
         },
         "camera": {
             "name": "head",
@@ -120,43 +121,47 @@ def _worker_init() -> None:
     os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 
-def record_episode(env, expert, seed: int, options: dict | None = None) -> EpisodeRecord:
-    """Run one expert episode, keeping every frame the camera saw and every label."""
-    obs, info = env.reset(seed=seed, options=options)
-    seg0 = env.render_seg()
-    rgb, proprio, action, executed, term = [], [], [], [], []
-    while True:
-        step = expert.act(env)
+def record_episode(env, agent, seed: int, options: dict | None = None) -> EpisodeRecord:
+    """Run one episode with ``run_episode`` (the expert, or any agent that labels its steps),
+    keeping every frame the camera saw and every label."""
+    from openmoo.episode import run_episode
+
+    rgb, proprio, action, executed, term, seg0 = [], [], [], [], [], []
+
+    def keep(env, obs, step) -> None:
+        if step is None:  # the final observation: no label
+            return
+        if not seg0:
+            seg0.append(env.render_seg())
         rgb.append(obs["rgb"])
         proprio.append(obs["proprio"])
-        action.append(step.action)
-        executed.append(step.executed)
+        action.append(step.action if step.label is None else step.label)
+        executed.append(step.action)
         term.append(int(step.terminate))
-        obs, _, t, tr, info = env.step({"action": step.executed, "terminate": int(step.terminate)})
-        if t or tr:
-            break
+
+    r = run_episode(env, agent, seed, options, on_step=keep)
     meta = {
-        "instruction": info["instruction"],
-        "skill": info["skill"],
-        "split": info["split"],
+        "instruction": r.instruction,
+        "skill": r.skill,
+        "split": r.split,
         "seed": seed,
-        "targets": info["targets"],
-        "target_names": [o["name"] for o in info["objects"][: len(info["targets"])]],
-        "objects": info["objects"],
-        "success": bool(info["success"]),
-        "reason": info["reason"],
-        "failure": info["failure"],
-        "truncated": bool(tr),
-        "noise": expert.noise,
+        "targets": r.targets,
+        "target_names": r.grounding.names,
+        "objects": r.objects,
+        "success": r.success,
+        "reason": r.reason,
+        "failure": r.failure,
+        "truncated": r.truncated,
+        "noise": getattr(agent, "noise", 0.0),
         "variant": env.variant.name,
         "detections": None,  # filled in beside the episode by the detector (detections/<name>/)
     }
-    return EpisodeRecord(meta, rgb, np.array(proprio), np.array(action), np.array(executed), np.array(term, np.uint8), seg0)
+    return EpisodeRecord(meta, rgb, np.array(proprio), np.array(action), np.array(executed), np.array(term, np.uint8), seg0[0])
 
 
 def _collect_slot(job: tuple[str, dict, int]) -> dict:
+    from openmoo.episode import ExpertAgent
     from openmoo.sim.env import TabletopEnv
-    from openmoo.sim.expert import Expert
 
     root, plan_d, k = job
     plan = Plan(**{**plan_d, "entries": [tuple(e) for e in plan_d["entries"]]})
@@ -168,7 +173,7 @@ def _collect_slot(job: tuple[str, dict, int]) -> dict:
     attempts = 0
     for attempt in range(plan.max_attempts):
         seed = plan.episode_seed(k, attempt)
-        rec = record_episode(env, Expert(noise=plan.noise, seed=seed), seed)
+        rec = record_episode(env, ExpertAgent(noise=plan.noise, seed=seed), seed)
         attempts += 1
         if rec.meta["success"]:
             write_episode(Path(root), k, rec)

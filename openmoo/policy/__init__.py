@@ -38,9 +38,13 @@ class CheckpointError(ValueError):
     pass
 
 
-# policies trained here and shipped in the package (each folder has a README.md model card)
+# policies trained here and shipped in the package, one folder each (with a README.md model card)
 WEIGHTS = Path(__file__).resolve().parent / "weights"
-SHIPPED = {"moo": "moo", "rt1": "rt1", "vima_like": "vima_like"}
+
+
+def shipped_policies() -> list[str]:
+    """Names of the policies shipped in this installation (folders under ``weights/``)."""
+    return sorted(p.name for p in WEIGHTS.iterdir() if (p / "config.json").exists()) if WEIGHTS.is_dir() else []
 
 
 def preset(name: str, kind: str | None = None, **overrides) -> PolicyConfig:
@@ -49,12 +53,28 @@ def preset(name: str, kind: str | None = None, **overrides) -> PolicyConfig:
         cfg = PRESETS[name]
     except KeyError:
         raise ValueError(f"unknown policy preset {name!r}; valid: {', '.join(PRESETS)}") from None
+    if kind is not None:
+        _policy_class(kind)
     return dataclasses.replace(cfg, **({"kind": kind} if kind else {}), **overrides)
+
+
+def _policy_class(kind: str) -> type[TokenPolicy]:
+    try:
+        return POLICY_CLASSES[kind]
+    except KeyError:
+        raise ValueError(f"unknown policy kind {kind!r}; valid: {', '.join(POLICY_CLASSES)}") from None
+
+
+def register_policy(kind: str, cls: type[TokenPolicy]) -> None:
+    """Add a policy kind (a TokenPolicy subclass); presets and the trainer then build it by name."""
+    if kind in POLICY_CLASSES:
+        raise ValueError(f"policy kind {kind!r} already registered")
+    POLICY_CLASSES[kind] = cls
 
 
 def make_policy(config: PolicyConfig | str, kind: str | None = None) -> TokenPolicy:
     cfg = preset(config, kind) if isinstance(config, str) else config
-    return POLICY_CLASSES[cfg.kind](cfg)
+    return _policy_class(cfg.kind)(cfg)
 
 
 def save_policy(policy: TokenPolicy, folder: str | Path, extra: dict | None = None) -> Path:
@@ -94,14 +114,15 @@ def load_policy(folder: str | Path, device: str = "cpu") -> TokenPolicy:
 def load_named(ref: str | Path, device: str = "cpu") -> TokenPolicy:
     """A shipped policy by name (moo, rt1, vima_like) or a checkpoint folder."""
     ref = str(ref)
-    if ref in SHIPPED:
-        folder = WEIGHTS / SHIPPED[ref]
+    if ref in shipped_policies():
+        folder = WEIGHTS / ref
         if not (folder / "model.safetensors").exists():
             raise CheckpointError(f"the shipped {ref} policy is not in this installation ({folder} is missing); train one with `moo train`")
         return load_policy(folder, device)
     if Path(ref).is_dir():
         return load_policy(ref, device)
-    raise CheckpointError(f"{ref!r} is neither a shipped policy ({', '.join(SHIPPED)}, or expert where allowed) nor a checkpoint folder")
+    raise CheckpointError(f"{ref!r} is neither a shipped policy ({', '.join(shipped_policies())}, or expert where allowed) nor a checkpoint folder")
 
 
-__all__ = ["CheckpointError", "POLICY_CLASSES", "PRESETS", "PolicyConfig", "TokenPolicy", "load_named", "load_policy", "make_policy", "preset", "save_policy", "train_seconds"]
+__all__ = ["CheckpointError", "POLICY_CLASSES", "PRESETS", "PolicyConfig", "TokenPolicy", "load_named", "load_policy", "make_policy", "preset",
+           "register_policy", "save_policy", "shipped_policies", "train_seconds"]

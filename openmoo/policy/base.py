@@ -23,6 +23,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from openmoo.instruction import Instruction, parse
+from openmoo.mask import VALUES as MASK_VALUES
 from openmoo.policy.blocks import ActionHead, FiLMEfficientNet, FrameTransformer, TokenLearner, TransformerSpec, coord_channels
 from openmoo.policy.tokenizer import ACTION_DIMS, BINS, ActionTokenizer
 from openmoo.text import DIM as LANG_DIM
@@ -34,7 +35,7 @@ CHECKPOINT_VERSION = 2
 class PolicyConfig:
     """Everything that defines a policy's architecture; saved beside its weights."""
 
-    kind: str = "moo"  # moo | rt1 | vima_like
+    kind: str = "moo"  # a key of openmoo.policy.POLICY_CLASSES (checked by make_policy)
     image_size: int = 128  # the camera images the policy takes
     downsample: int = 1  # the encoder sees image_size / downsample pixels (RGB averaged, mask max-pooled)
     history: int = 6
@@ -60,8 +61,6 @@ class PolicyConfig:
     def __post_init__(self) -> None:
         if isinstance(self.transformer, dict):
             self.transformer = TransformerSpec(**self.transformer)
-        if self.kind not in ("moo", "rt1", "vima_like"):
-            raise ValueError(f"unknown policy kind {self.kind!r}; valid: moo, rt1, vima_like")
         if self.image_size % 16 or self.image_size < 32:
             raise ValueError(f"image_size must be a multiple of 16 and >= 32, got {self.image_size}")
         if self.downsample < 1 or self.image_size % (16 * self.downsample):
@@ -80,9 +79,6 @@ def soft_labels(tokens: torch.Tensor, bins: int, sigma: float) -> torch.Tensor:
     j = torch.arange(bins, device=tokens.device, dtype=torch.float32)
     w = torch.exp(-0.5 * ((j - tokens[..., None].float()) / sigma) ** 2)
     return w / w.sum(-1, keepdim=True)
-
-
-MASK_VALUES = (1.0, 0.5)  # the paper's dots: first object, second object
 
 
 def mask_readout(mask: torch.Tensor, feats: torch.Tensor | None = None) -> torch.Tensor:
@@ -186,10 +182,9 @@ class TokenPolicy(nn.Module):
         return self.head(self.transformer(tokens, memory))
 
     # ---------------------------------------------------------------- training
-    def forward(self, batch: dict, label_sigma: float = 0.0) -> dict:
-        """Behaviour-cloning loss. ``label_sigma`` > 0 spreads each action label over neighbouring
-        bins (a Gaussian of that many bins, normalised): nearby bins are nearly right, and the soft
-        target lets the heads learn the shape of the action distribution faster than one-hot labels."""
+    def window_logits(self, batch: dict) -> tuple[torch.Tensor, torch.Tensor]:
+        """Teacher-forced logits for a batch of windows (see the module docstring for its keys):
+        action (B, T, 7, bins) and terminate (B, T, 2), one prediction per frame of each window."""
         rgb = batch["rgb"]
         b, t = rgb.shape[:2]
         mask = batch.get("mask")
@@ -197,7 +192,14 @@ class TokenPolicy(nn.Module):
         frames_mask = mask.repeat_interleave(t, 0) if mask is not None else None
         # each frame of the window is encoded once, batched over time
         tok = self.encode(rgb.flatten(0, 1), frames_mask, lang.repeat_interleave(t, 0), batch["proprio"].flatten(0, 1))
-        a_logits, t_logits = self.logits(tok.reshape(b, t, *tok.shape[1:]), self.memory(mask, lang))
+        return self.logits(tok.reshape(b, t, *tok.shape[1:]), self.memory(mask, lang))
+
+    def forward(self, batch: dict, label_sigma: float = 0.0) -> dict:
+        """Behaviour-cloning loss. ``label_sigma`` > 0 spreads each action label over neighbouring
+        bins (a Gaussian of that many bins, normalised): nearby bins are nearly right, and the soft
+        target lets the heads learn the shape of the action distribution faster than one-hot labels."""
+        a_logits, t_logits = self.window_logits(batch)
+        b, t = batch["rgb"].shape[:2]
         valid = batch["valid"].float()
         n = valid.sum().clamp(min=1)
         if label_sigma > 0:

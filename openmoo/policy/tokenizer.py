@@ -1,4 +1,4 @@
-"""RT-1's action tokenizer: 256 uniform bins per action dimension within the env's bounds, plus a
+"""RT-1's action tokenizer: 256 uniform bins per action dimension within the action space's bounds (``openmoo.action``), plus a
 terminate token.
 
 Bin ``i`` of a dimension with bounds [lo, hi] stands for ``lo + i * (hi - lo) / 255``, so the bounds
@@ -10,10 +10,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from openmoo.sim.env import ACTION_HIGH, ACTION_LOW
+from openmoo.action import ACTION_DIMS, ACTION_HIGH, ACTION_LOW
 
 BINS = 256
-ACTION_DIMS = 7
 TERMINATE_CLASSES = 2
 
 

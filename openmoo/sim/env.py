@@ -31,6 +31,8 @@ import mujoco
 import numpy as np
 
 from openmoo.catalog import SPLITS, Catalog, check_choice, load_catalog
+from openmoo.action import ACTION_HIGH, ACTION_LOW, CONTROL_HZ
+from openmoo.instruction import Instruction
 from openmoo.instruction import make as make_instruction
 from openmoo.sim.geometry import quat_mul, rotvec_to_quat, slerp
 from openmoo.sim.layout import choose_objects, place_objects
@@ -40,10 +42,7 @@ from openmoo.sim.skills import Start, get_skill
 from openmoo.sim.variants import get_variant
 from openmoo.sim.world import World
 
-CONTROL_HZ = 10
 SUBSTEPS = round(1.0 / (CONTROL_HZ * TIMESTEP))
-ACTION_LOW = np.array([-0.03, -0.03, -0.03, -0.2, -0.2, -0.2, 0.0], dtype=np.float32)
-ACTION_HIGH = np.array([0.03, 0.03, 0.03, 0.2, 0.2, 0.2, 1.0], dtype=np.float32)
 HAND_START = np.array([0.0, -0.1, 0.3])
 TCP_LO = np.array([-0.4, -0.32, 0.02])  # the commanded TCP stays in this box
 TCP_HI = np.array([0.4, 0.34, 0.45])
@@ -60,7 +59,7 @@ class Episode:
     skill: str
     split: str
     seed: int
-    instruction: str
+    instruction: Instruction  # parsed once, here; info["instruction"] is its text
     objects: list[PlacedObject]
     start: Start
     steps: int = 0
@@ -129,8 +128,8 @@ class TabletopEnv(gym.Env):
                 break
         w = self.world
         start = Start(tuple(w.obj(i).pos for i in range(len(placed))), tuple(w.obj(i).up_cos for i in range(len(placed))))
-        text = make_instruction(skill.name, *(o.name for o in role_objs)).text
-        self.episode = Episode(skill.name, split, seed, text, placed, start)
+        instruction = make_instruction(skill.name, *(o.name for o in role_objs))
+        self.episode = Episode(skill.name, split, seed, instruction, placed, start)
         return self._observe(), self._info()
 
     def _build(self, placed: list[PlacedObject]) -> None:
@@ -266,7 +265,7 @@ class TabletopEnv(gym.Env):
     def _info(self) -> dict:
         ep = self.episode
         return {
-            "instruction": ep.instruction,
+            "instruction": ep.instruction.text,
             "skill": ep.skill,
             "split": ep.split,
             "seed": ep.seed,

@@ -26,7 +26,8 @@ from typing import Callable
 import mujoco
 import numpy as np
 
-from openmoo.sim.env import ACTION_HIGH, ACTION_LOW, TabletopEnv
+from openmoo.action import ACTION_HIGH, ACTION_LOW
+from openmoo.sim.env import TabletopEnv
 from openmoo.sim.geometry import quat_to_mat, quat_to_rotvec, rotation_between, rotvec_to_quat, wrap_angle
 from openmoo.sim.layout import push_direction
 from openmoo.sim.scene import FINGER_OPEN
@@ -382,14 +383,3 @@ class Expert:
                 return False
         return True
 
-
-def run_episode(env: TabletopEnv, expert: Expert, seed: int, options: dict | None = None, on_step=None) -> dict:
-    """Run one expert episode; returns the final info (success, reason, steps, ...)."""
-    obs, info = env.reset(seed=seed, options=options)
-    while True:
-        step = expert.act(env)
-        if on_step is not None:
-            on_step(obs, step)
-        obs, _, term, trunc, info = env.step({"action": step.executed, "terminate": int(step.terminate)})
-        if term or trunc:
-            return info

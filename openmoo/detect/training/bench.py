@@ -17,7 +17,7 @@ from openmoo.catalog import load_catalog
 from openmoo.detect.base import ImageQuery
 from openmoo.detect.heldout import HELDOUT_OBJECTS, HELDOUT_PARAPHRASE, synonym_queries
 from openmoo.detect.oracle import OracleDetector
-from openmoo.detect.scenes import MIN_PIXELS, crop, hard_distractors, render_scene
+from openmoo.detect.training.scenes import MIN_PIXELS, crop, hard_distractors, render_scene
 from openmoo.instruction import detector_prompt
 
 BENCH_SEED = 3_000_000

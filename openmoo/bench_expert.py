@@ -25,45 +25,45 @@ def _worker_init() -> None:
 
 
 def _episode(task: tuple[str, str, int]) -> dict:
+    from openmoo.episode import ExpertAgent, run_episode
     from openmoo.sim.env import TabletopEnv
-    from openmoo.sim.expert import Expert, run_episode
 
     skill, split, seed = task
     key = (skill, split)
     if key not in _ENVS:
         _ENVS[key] = TabletopEnv(skill=skill, split=split, segmentation=False)
-    info = run_episode(_ENVS[key], Expert(), seed)
-    return {
-        "skill": skill,
-        "split": split,
-        "seed": seed,
-        "success": bool(info["success"]),
-        "reason": info.get("reason", ""),
-        "target": info["targets"][0],
-        "steps": info["steps"],
-        "failure": info["failure"],
-    }
+    r = run_episode(_ENVS[key], ExpertAgent(), seed)
+    return {"skill": skill, "split": split, "seed": seed, "success": r.success, "reason": r.reason, "target": r.targets[0],
+            "steps": r.steps, "failure": r.failure}
 
 
 def step_speed(steps: int = 300, segmentation: bool = True, seed: int = 0) -> float:
-    """Env control steps per second (physics + rendering) on one process, expert time excluded."""
+    """Env control steps per second (physics + rendering) on one process: episodes run by
+    ``run_episode``, timed between consecutive observations, the expert's own time taken out."""
+    from openmoo.episode import ExpertAgent, run_episode
     from openmoo.sim.env import TabletopEnv
-    from openmoo.sim.expert import Expert
 
-    env, expert = TabletopEnv(skill="pick", segmentation=segmentation), Expert()
-    env.reset(seed=seed)
-    spent, done, k = 0.0, 0, 0
+    class Timed(ExpertAgent):
+        def act(self, env, obs):
+            t = time.perf_counter()
+            s = super().act(env, obs)
+            acts.append(time.perf_counter() - t)
+            return s
+
+    env, agent = TabletopEnv(skill="pick", segmentation=segmentation), Timed()
+    acts: list[float] = []
+    stamps: list[float] = []
+    env_seconds, done, k = 0.0, 0, 0
     while done < steps:
-        a = expert.act(env)
-        t = time.perf_counter()
-        _, _, term, trunc, _ = env.step({"action": a.executed, "terminate": int(a.terminate)})
-        spent += time.perf_counter() - t
-        done += 1
-        if term or trunc:
-            k += 1
-            env.reset(seed=seed + k)
+        acts.clear()
+        stamps.clear()
+        run_episode(env, agent, seed + k, on_step=lambda e, o, s: stamps.append(time.perf_counter()))
+        # from the first observation to the last: every env.step, and every act but the first
+        env_seconds += stamps[-1] - stamps[0] - sum(acts[1:])
+        done += len(stamps) - 1
+        k += 1
     env.close()
-    return steps / spent
+    return done / env_seconds
 
 
 def bench_expert(episodes: int, workers: int, skills: list[str], splits: list[str], speed_steps: int = 300) -> dict:

@@ -30,7 +30,7 @@ import torch.nn.functional as F
 from openmoo.catalog import load_catalog
 from openmoo.detect.heldout import HELDOUT_OBJECTS, HELDOUT_PARAPHRASE, training_phrasings
 from openmoo.detect.miniowl import FORMAT_VERSION, MiniOwl, cxcywh_to_xyxy, exemplar_canvas, image_query_vector
-from openmoo.detect.scenes import MIN_PIXELS, crop, hard_distractors, render_scene
+from openmoo.detect.training.scenes import MIN_PIXELS, crop, hard_distractors, render_scene
 
 VERSION = "2"  # bump when the recipe changes: detection caches are keyed by name-version
 

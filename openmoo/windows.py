@@ -1,0 +1,220 @@
+"""What behaviour cloning reads from a dataset: masks from the detector, training windows, and the
+teacher-forced validation on held-out episodes.
+
+    masks = episode_masks(ds, "miniowl", size=128)         # one mask per episode, None if not found
+    val = ValidationSet("data/val", policy, "miniowl")      # every step of every usable episode
+    metrics = val.measure(policy)                           # {"trans_cm": ..., "pick/trans_cm": ..., ...}
+
+Validation is teacher-forced: the policy sees the expert's own frames and is compared with the
+expert's label at every step of episodes it never trained on. Per skill and over all steps:
+
+    trans_cm     mean |predicted - labelled| translation per step, centimetres
+    trans_rel    that error relative to the labels' mean translation (0 exact, 1 as far off as the move)
+    rot_deg      mean rotation error per step, degrees
+    grip_acc     share of steps whose jaw command (open / closed) matches the label's
+    term_acc     share of steps whose terminate token matches the label's
+    term_recall  share of the labels' terminate steps the policy also ends on
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from openmoo.data.dataset import Dataset, window_indices
+from openmoo.instruction import parse
+from openmoo.mask import NO_MASK, ObjectNotFound, render_mask
+
+METRICS = ("trans_cm", "trans_rel", "rot_deg", "grip_acc", "term_acc", "term_recall")
+
+
+# ------------------------------------------------------------------------------ masks
+def episode_masks(ds: Dataset, detector: str, size: int) -> list[np.ndarray | None]:
+    """One mask per episode from the detector on frame 0, cached on disk; None when not found."""
+    from openmoo.detect import detector_tag, first_frame_boxes
+
+    cache_dir = ds.root / "detections" / detector_tag(detector)
+    cache_dir.mkdir(parents=True, exist_ok=True)
+    out = []
+    for i, path in enumerate(ds.paths):
+        f = cache_dir / f"{path.stem}.json"
+        if f.exists():
+            rec = json.loads(f.read_text())
+        else:
+            ep = ds.episode(i)
+            rgb0 = ep.rgb(0)
+            boxes = first_frame_boxes(detector, rgb0, ep.meta["target_names"], seg=ep.seg0() if detector == "oracle" else None)
+            rec = {"detector": detector_tag(detector), "queries": ep.meta["target_names"], "boxes": boxes, "image_size": int(rgb0.shape[0])}
+            tmp = f.with_suffix(f".tmp{os.getpid()}")  # DDP ranks may write the same entry: each its own tmp
+            tmp.write_text(json.dumps(rec))
+            os.replace(tmp, f)
+        try:
+            out.append(render_mask(rec["boxes"], size, rec["image_size"]))
+        except ObjectNotFound:
+            out.append(None)
+    return out
+
+
+def dataset_masks(ds: Dataset, policy, detector: str) -> list[np.ndarray | None]:
+    """The masks a policy trains on: the detector's for policies that read one; zeros for RT-1 (the
+    loader still yields a mask so every policy gets the same batch) and for ``detector="none"``."""
+    size = policy.config.image_size
+    if policy.uses_mask and detector != NO_MASK:
+        return episode_masks(ds, detector, size)
+    return [np.zeros((size, size), np.float32)] * len(ds)
+
+
+def dataset_langs(ds: Dataset, policy) -> np.ndarray:
+    """(episodes, 384) embeddings of what each episode's instruction tells this policy."""
+    from openmoo.text import TextEncoder
+
+    return TextEncoder.shared().embed([policy.language_text(parse(m["instruction"])) for m in ds.metas])
+
+
+def episode_labels(ds: Dataset) -> dict[str, np.ndarray]:
+    """Every step's proprio, action (float) and terminate, concatenated in frame-store order."""
+    return {k: np.concatenate([ds.episode(i).array(k) for i in range(len(ds))]) for k in ("proprio", "action", "terminate")}
+
+
+# ------------------------------------------------------------------------------ training windows
+class WindowSource(torch.utils.data.IterableDataset):
+    """Endless random training windows: (episode, step) uniform over steps of usable episodes.
+
+    Frames come from the dataset's decoded frame store (``Dataset.frame_store``), labels from
+    arrays held in memory, so a window costs an index, not six PNG decodes."""
+
+    def __init__(self, root: str, history: int, masks: list, langs: np.ndarray, seed: int, augment: bool):
+        self.root, self.history, self.masks, self.langs = root, history, masks, langs
+        self.seed, self.augment = seed, augment
+
+    def __iter__(self):
+        from openmoo.policy.tokenizer import ActionTokenizer
+
+        ds = Dataset(self.root)
+        frames, offsets = ds.frame_store(progress=False)
+        labels = episode_labels(ds)
+        labels["action"] = ActionTokenizer().encode(labels["action"])
+        labels["terminate"] = labels["terminate"].astype(np.int64)
+        info = torch.utils.data.get_worker_info()
+        rng = np.random.default_rng([self.seed, info.id if info else 0])
+        usable = np.array([i for i in range(len(ds)) if self.masks[i] is not None])
+        lengths = np.diff(offsets)[usable].astype(float)
+        p = lengths / lengths.sum()
+        while True:
+            i = int(usable[rng.choice(len(usable), p=p)])
+            t = int(rng.integers(offsets[i + 1] - offsets[i]))
+            idx, pad = window_indices(t, self.history)
+            rows = offsets[i] + idx
+            rgb, mask = frames[rows], self.masks[i]
+            if self.augment:
+                rgb, mask = augment(rgb, mask, rng)
+            yield {
+                "rgb": torch.from_numpy(np.ascontiguousarray(rgb)),
+                "mask": torch.from_numpy(mask),
+                "lang": torch.from_numpy(self.langs[i]),
+                "proprio": torch.from_numpy(labels["proprio"][rows]),
+                "action": torch.from_numpy(labels["action"][rows]),
+                "terminate": torch.from_numpy(labels["terminate"][rows]),
+                "valid": torch.from_numpy(~pad),
+            }
+
+
+def augment(rgb: np.ndarray, mask: np.ndarray, rng: np.random.Generator, shift: int = 6) -> tuple[np.ndarray, np.ndarray]:
+    """The same random shift for all frames and the mask; brightness/contrast jitter."""
+    dy, dx = rng.integers(-shift, shift + 1, 2)
+    rgb = np.roll(rgb, (dy, dx), axis=(1, 2))
+    mask = np.roll(mask, (dy, dx), axis=(0, 1))
+    gain, bias = rng.uniform(0.85, 1.15), rng.uniform(-0.08, 0.08) * 255
+    rgb = np.clip(rgb.astype(np.float32) * gain + bias, 0, 255).astype(np.uint8)
+    return rgb, mask
+
+
+# ------------------------------------------------------------------------------ validation
+class ValidationSet:
+    """Held-out episodes, every step a window, measured teacher-forced (see the module docstring).
+
+    ``max_windows`` caps the cost: a fixed random subset of steps (seeded) when there are more."""
+
+    def __init__(self, root: str | Path, policy, detector: str, max_windows: int = 8000, seed: int = 0):
+        self.ds = ds = Dataset(root)
+        if len(ds) == 0:
+            raise ValueError(f"validation data {root} has no episodes")
+        self.frames, offsets = ds.frame_store(progress=False)
+        self.masks = dataset_masks(ds, policy, detector)
+        self.langs = dataset_langs(ds, policy)
+        self.labels = episode_labels(ds)
+        self.history = policy.config.history
+        self.skills = [m["skill"] for m in ds.metas]
+        usable = [i for i in range(len(ds)) if self.masks[i] is not None]
+        if not usable:
+            raise ValueError(f"the {detector} detector found the objects of none of the {len(ds)} validation episodes in {root}")
+        self.left_out = len(ds) - len(usable)
+        pairs = [(i, t) for i in usable for t in range(int(offsets[i + 1] - offsets[i]))]
+        if len(pairs) > max_windows:
+            keep = np.sort(np.random.default_rng(seed).choice(len(pairs), max_windows, replace=False))
+            pairs = [pairs[k] for k in keep]
+        self.pairs, self.offsets = pairs, offsets
+
+    def __len__(self) -> int:
+        return len(self.pairs)
+
+    def _batch(self, pairs: list[tuple[int, int]], device) -> dict:
+        rows, valid = [], []
+        for i, t in pairs:
+            idx, pad = window_indices(t, self.history)
+            rows.append(self.offsets[i] + idx)
+            valid.append(~pad)
+        rows = np.stack(rows)
+        eps = [i for i, _ in pairs]
+        return {
+            "rgb": torch.from_numpy(np.ascontiguousarray(self.frames[rows])).to(device),
+            "mask": torch.from_numpy(np.stack([self.masks[i] for i in eps])).to(device),
+            "lang": torch.from_numpy(self.langs[eps]).to(device),
+            "proprio": torch.from_numpy(self.labels["proprio"][rows]).to(device),
+            "valid": torch.from_numpy(np.stack(valid)).to(device),
+        }
+
+    @torch.no_grad()
+    def measure(self, policy, batch_size: int = 256) -> dict[str, float]:
+        """Teacher-forced metrics over all steps (``trans_cm``, ...) and per skill (``pick/trans_cm``, ...)."""
+        was_training = policy.training
+        policy.eval()
+        device = next(policy.parameters()).device
+        pred, term = [], []
+        for k in range(0, len(self.pairs), batch_size):
+            batch = self._batch(self.pairs[k : k + batch_size], device)
+            if not policy.uses_mask:
+                batch.pop("mask")
+            a_logits, t_logits = policy.window_logits(batch)
+            pred.append(policy.tokenizer.decode(a_logits[:, -1].argmax(-1).cpu().numpy()))
+            term.append(t_logits[:, -1].argmax(-1).cpu().numpy())
+        policy.train(was_training)
+        rows = np.array([self.offsets[i] + t for i, t in self.pairs])
+        return step_metrics(np.concatenate(pred), np.concatenate(term), self.labels["action"][rows],
+                            self.labels["terminate"][rows], [self.skills[i] for i, _ in self.pairs])
+
+
+def step_metrics(pred: np.ndarray, pred_term: np.ndarray, label: np.ndarray, label_term: np.ndarray, skills: list[str]) -> dict[str, float]:
+    """pred / label (N, 7) float actions, terminate (N,) 0/1, a skill per step -> the metrics above."""
+    out: dict[str, float] = {}
+    skills = np.asarray(skills)
+    trans = np.linalg.norm(pred[:, :3] - label[:, :3], axis=1) * 100
+    label_trans = np.linalg.norm(label[:, :3], axis=1) * 100
+    rot = np.degrees(np.linalg.norm(pred[:, 3:6] - label[:, 3:6], axis=1))
+    grip = (pred[:, 6] > 0.5) == (label[:, 6] > 0.5)
+    term_ok = pred_term.astype(bool) == label_term.astype(bool)
+    ends = label_term.astype(bool)
+    for name in ["all", *sorted(set(skills.tolist()))]:
+        sel = np.ones(len(skills), bool) if name == "all" else skills == name
+        prefix = "" if name == "all" else f"{name}/"
+        out[prefix + "trans_cm"] = float(trans[sel].mean())
+        out[prefix + "trans_rel"] = float(trans[sel].mean() / max(label_trans[sel].mean(), 1e-9))
+        out[prefix + "rot_deg"] = float(rot[sel].mean())
+        out[prefix + "grip_acc"] = float(grip[sel].mean())
+        out[prefix + "term_acc"] = float(term_ok[sel].mean())
+        out[prefix + "term_recall"] = float(pred_term[sel & ends].astype(bool).mean()) if (sel & ends).any() else float("nan")
+    return out
