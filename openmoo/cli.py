@@ -88,6 +88,24 @@ def _collect(args) -> int:
     return 0
 
 
+def _dagger(args) -> int:
+    from openmoo.data import collect, make_plan
+
+    from openmoo.policy import load_named
+
+    if not 0.0 <= args.beta <= 1.0:
+        raise ValueError(f"--beta is the expert's share of executed steps, in [0, 1]; got {args.beta}")
+    load_named(args.policy)  # a bad name or folder fails here, before any file is written
+    plan = make_plan(args.skills.split(",") if args.skills else None, args.split, None if args.skills else args.mix, seed=args.seed,
+                     max_attempts=1, policy=args.policy, beta=args.beta, detector=args.detector)
+    command = "moo " + " ".join(sys.argv[1:]) if sys.argv[0].endswith("moo") else ""
+    st = collect(args.out, plan, args.episodes, workers=args.workers, command=command)
+    print(f"{args.out}: {st['episodes']} relabelled rollouts ({st['skipped']} not started: an object was not found) in {st['seconds']:.0f} s; "
+          f"the policy succeeded in {st['policy_success']} of them")
+    print(f"continue training on both: moo train --data DEMOS {args.out} --out RUN --resume --steps N")
+    return 0
+
+
 def _dataset(args) -> int:
     from openmoo.data import Dataset, check, plot_stats
 
@@ -334,6 +352,19 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--image-size", type=int, default=128)
     c.add_argument("--variant", default="default")
     c.set_defaults(fn=_collect)
+
+    dg = sub.add_parser("dagger", help="one DAgger round: roll a policy out, label every visited state with the expert")
+    dg.add_argument("--policy", required=True, metavar="NAME|DIR", help="the policy to roll out (a checkpoint folder or a shipped name)")
+    dg.add_argument("--out", required=True, metavar="DIR", help="a new dataset folder for the relabelled rollouts")
+    dg.add_argument("--episodes", type=int, required=True)
+    dg.add_argument("--mix", default="paper", help=f"which scenes: {_mixes()} (default paper), or --skills/--split")
+    dg.add_argument("--skills", help="comma-separated skills instead of --mix")
+    dg.add_argument("--split", default="train")
+    dg.add_argument("--beta", type=float, default=0.0, help="share of steps the expert executes instead of the policy (beta-mixing)")
+    dg.add_argument("--detector", default="miniowl", help=f"the policy's mask source: {_mask_sources()}")
+    dg.add_argument("--workers", type=int, default=1)
+    dg.add_argument("--seed", type=int, default=500_000, help="rollout seeds (keep them apart from the demonstrations')")
+    dg.set_defaults(fn=_dagger)
 
     d = sub.add_parser("dataset", help="inspect a dataset: stats, show, check")
     d.add_argument("action", choices=["stats", "show", "check"])

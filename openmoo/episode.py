@@ -34,7 +34,8 @@ class Step:
 
     action: np.ndarray  # (7,) executed: [dx, dy, dz, droll, dpitch, dyaw, gripper]
     terminate: bool
-    label: np.ndarray | None = None  # the expert's own action where it differs from the executed one (noise injection)
+    label: np.ndarray | None = None  # the expert's action where it differs from the executed one (noise, DAgger)
+    label_terminate: bool | None = None  # the expert's terminate where it labels another agent's step (DAgger)
 
 
 @dataclass
@@ -110,6 +111,34 @@ class PolicyAgent:
     def act(self, env: TabletopEnv, obs: dict) -> Step:
         action, terminate = self.policy.act(obs)
         return Step(action, bool(terminate))
+
+
+class RelabelledAgent:
+    """DAgger's agent: ``agent`` acts (the expert instead, with probability ``beta`` per step), and
+    every visited state is labelled with the scripted expert's clean action and terminate. The
+    expert reads only the current state, so it can label any state the policy reaches."""
+
+    noise = 0.0
+
+    def __init__(self, agent: Agent, beta: float = 0.0, seed: int | None = None):
+        from openmoo.sim.expert import Expert
+
+        if not 0.0 <= beta <= 1.0:
+            raise ValueError(f"beta (the expert's share of executed steps) must be in [0, 1], got {beta}")
+        self.agent, self.beta = agent, beta
+        self.expert = Expert()
+        self.rng = np.random.default_rng(seed)
+        self.name, self.image_size = f"{agent.name} (expert labels)", agent.image_size
+
+    def begin(self, env: TabletopEnv, obs: dict) -> Grounding:
+        return self.agent.begin(env, obs)
+
+    def act(self, env: TabletopEnv, obs: dict) -> Step:
+        label = self.expert.act(env)
+        own = self.agent.act(env, obs)  # always asked, so a policy's frame history stays whole
+        take_expert = self.beta > 0 and self.rng.random() < self.beta
+        action, terminate = (label.action, label.terminate) if take_expert else (own.action, own.terminate)
+        return Step(action, bool(terminate), label=label.action, label_terminate=bool(label.terminate))
 
 
 def make_agent(ref: str, detector: str = "miniowl"):
@@ -232,9 +261,10 @@ class EpisodeVideo:
         """Camera frames are shown at twice their size; the scale from env pixels to the shown frame."""
         from openmoo.video import upscale
 
-        if frame.shape[1] < 256:
+        if self.size is None:
             frame = np.asarray(upscale(frame, 2))
         return frame, frame.shape[1] / self.image_size
 
 
-__all__ = ["Agent", "EpisodeResult", "EpisodeVideo", "ExpertAgent", "Grounding", "PolicyAgent", "Step", "make_agent", "run_episode"]
+__all__ = ["Agent", "EpisodeResult", "EpisodeVideo", "ExpertAgent", "Grounding", "PolicyAgent", "RelabelledAgent", "Step", "make_agent",
+           "run_episode"]

@@ -60,16 +60,19 @@ def train(args: argparse.Namespace) -> Path:
     else:
         policy = make_policy(preset(args.preset, args.policy, history=args.history)).to(device)
     cfg = policy.config
-    ds = Dataset(args.data)
-    if len(ds) == 0:
-        raise ValueError(f"{args.data} has no episodes")
-    masks = dataset_masks(ds, policy, args.detector)
+    datasets = [Dataset(d) for d in args.data]
+    for d in datasets:
+        if len(d) == 0:
+            raise ValueError(f"{d.root} has no episodes")
+    if args.data_share and len(args.data_share) != len(datasets):
+        raise ValueError(f"--data-share needs one share per --data folder ({len(datasets)}), got {len(args.data_share)}")
+    masks = [m for d in datasets for m in dataset_masks(d, policy, args.detector)]
     missed = sum(m is None for m in masks)
     if missed == len(masks):
         raise ValueError(f"the {args.detector} detector found the instruction's objects in none of the {len(masks)} episodes")
     if missed and rank == 0:
         print(f"{args.detector}: objects not found in {missed}/{len(masks)} first frames; those episodes are left out", file=sys.stderr)
-    langs = dataset_langs(ds, policy)
+    langs = np.concatenate([dataset_langs(d, policy) for d in datasets])
     val = None
     if args.val_data and rank == 0:
         val = ValidationSet(args.val_data, policy, args.detector, max_windows=args.val_windows)
@@ -88,12 +91,14 @@ def train(args: argparse.Namespace) -> Path:
         step = st["step"]
 
     if rank == 0:
-        ds.frame_store()  # decode once, before the loader workers start reading it
+        for d in datasets:
+            d.frame_store()  # decode once, before the loader workers start reading it
     if world > 1:
         import torch.distributed as dist
 
         dist.barrier()
-    source = WindowSource(str(ds.root), cfg.history, masks, langs, args.seed + 1000 * rank + step, args.augment)
+    source = WindowSource([str(d.root) for d in datasets], cfg.history, masks, langs, args.seed + 1000 * rank + step, args.augment,
+                          shares=args.data_share)
     loader = torch.utils.data.DataLoader(source, batch_size=args.batch, num_workers=args.loader_workers)
     metrics_path = out / "metrics.csv"
     columns = TRAIN_COLUMNS + (val_columns(val) if val is not None else [])
@@ -144,9 +149,9 @@ def train(args: argparse.Namespace) -> Path:
                     for k in ("loss", "token_accuracy"):
                         writer.add_scalar(k, res[k].item(), step)
             if step % args.save_every == 0 or step == args.steps:
-                _save(policy, opt, step, out, args, ds, time.perf_counter() - t0)
+                _save(policy, opt, step, out, args, datasets, time.perf_counter() - t0)
             if args.keep_every and step % args.keep_every == 0:  # for learning curves (moo learning-curve)
-                save_policy(policy, out / "checkpoints" / f"step-{step}", _meta(policy, step, args, ds, time.perf_counter() - t0))
+                save_policy(policy, out / "checkpoints" / f"step-{step}", _meta(policy, step, args, datasets, time.perf_counter() - t0))
     bar.close()
     if log:
         log.close()
@@ -192,12 +197,13 @@ class MetricsLog:
         self.file.close()
 
 
-def _meta(policy, step: int, args, ds: Dataset, seconds: float) -> dict:
+def _meta(policy, step: int, args, datasets: list[Dataset], seconds: float) -> dict:
     """What a checkpoint's config.json says about how it was made."""
     return {
         "command": args.recorded_command or _command_line(),
-        "dataset": str(ds.root),
-        "dataset_episodes": len(ds),
+        "dataset": str(datasets[0].root) if len(datasets) == 1 else [str(d.root) for d in datasets],
+        "dataset_episodes": sum(len(d) for d in datasets),
+        "data_share": args.data_share,
         "detector": args.detector if policy.uses_mask else None,
         "steps": step,
         "batch": args.batch,
@@ -213,8 +219,8 @@ def _prior_seconds(policy) -> float:
     return train_seconds(getattr(policy, "meta", {}))  # meta is set when the policy was loaded from a checkpoint (--resume)
 
 
-def _save(policy, opt, step: int, out: Path, args, ds: Dataset, seconds: float) -> None:
-    save_policy(policy, out, _meta(policy, step, args, ds, seconds))
+def _save(policy, opt, step: int, out: Path, args, datasets: list[Dataset], seconds: float) -> None:
+    save_policy(policy, out, _meta(policy, step, args, datasets, seconds))
     tmp = out / "train_state.tmp"
     torch.save({"optimizer": opt.state_dict(), "step": step}, tmp)
     os.replace(tmp, out / "train_state.pt")
@@ -234,7 +240,9 @@ def _tensorboard(out: Path):
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--data", required=True, metavar="DIR")
+    p.add_argument("--data", required=True, nargs="+", metavar="DIR", help="one or more datasets (e.g. demonstrations and DAgger rounds)")
+    p.add_argument("--data-share", type=float, nargs="+", metavar="W",
+                   help="share of training windows drawn from each --data folder (default: in proportion to its steps)")
     p.add_argument("--policy", default="moo", choices=list(POLICY_CLASSES))
     p.add_argument("--preset", default="moo-cpu", help="size preset: moo-cpu, moo-2m, moo-10m, moo-111m")
     p.add_argument("--history", type=int, default=6)

@@ -82,40 +82,53 @@ def episode_labels(ds: Dataset) -> dict[str, np.ndarray]:
 
 # ------------------------------------------------------------------------------ training windows
 class WindowSource(torch.utils.data.IterableDataset):
-    """Endless random training windows: (episode, step) uniform over steps of usable episodes.
+    """Endless random training windows over one or more datasets (e.g. demonstrations and DAgger
+    rounds): a dataset by ``shares`` (default: in proportion to its steps), then (episode, step)
+    uniform over the steps of its usable episodes.
 
-    Frames come from the dataset's decoded frame store (``Dataset.frame_store``), labels from
-    arrays held in memory, so a window costs an index, not six PNG decodes."""
+    Frames come from each dataset's decoded frame store (``Dataset.frame_store``), labels from
+    arrays held in memory, so a window costs an index, not six PNG decodes. ``masks`` and ``langs``
+    are per episode, the datasets' episodes in order."""
 
-    def __init__(self, root: str, history: int, masks: list, langs: np.ndarray, seed: int, augment: bool):
-        self.root, self.history, self.masks, self.langs = root, history, masks, langs
-        self.seed, self.augment = seed, augment
+    def __init__(self, roots: list[str], history: int, masks: list, langs: np.ndarray, seed: int, augment: bool,
+                 shares: list[float] | None = None):
+        self.roots = [roots] if isinstance(roots, str) else list(roots)
+        self.history, self.masks, self.langs = history, masks, langs
+        self.seed, self.augment, self.shares = seed, augment, shares
 
     def __iter__(self):
         from openmoo.policy.tokenizer import ActionTokenizer
 
-        ds = Dataset(self.root)
-        frames, offsets = ds.frame_store(progress=False)
-        labels = episode_labels(ds)
-        labels["action"] = ActionTokenizer().encode(labels["action"])
-        labels["terminate"] = labels["terminate"].astype(np.int64)
+        tok = ActionTokenizer()
+        sets, first = [], 0  # per dataset: frames, offsets, labels, usable episodes (global index), p over them
+        for root in self.roots:
+            ds = Dataset(root)
+            frames, offsets = ds.frame_store(progress=False)
+            labels = episode_labels(ds)
+            labels["action"] = tok.encode(labels["action"])
+            labels["terminate"] = labels["terminate"].astype(np.int64)
+            usable = np.array([i for i in range(len(ds)) if self.masks[first + i] is not None], dtype=np.int64)
+            lengths = np.diff(offsets)[usable].astype(float) if len(usable) else np.zeros(0)
+            sets.append((frames, offsets, labels, usable, first, lengths))
+            first += len(ds)
+        steps = np.array([ln.sum() for *_, ln in sets])
+        share = np.asarray(self.shares if self.shares else steps, dtype=float) * (steps > 0)
+        share /= share.sum()
         info = torch.utils.data.get_worker_info()
         rng = np.random.default_rng([self.seed, info.id if info else 0])
-        usable = np.array([i for i in range(len(ds)) if self.masks[i] is not None])
-        lengths = np.diff(offsets)[usable].astype(float)
-        p = lengths / lengths.sum()
         while True:
-            i = int(usable[rng.choice(len(usable), p=p)])
+            frames, offsets, labels, usable, first, lengths = sets[int(rng.choice(len(sets), p=share))]
+            i = int(usable[rng.choice(len(usable), p=lengths / lengths.sum())])
             t = int(rng.integers(offsets[i + 1] - offsets[i]))
             idx, pad = window_indices(t, self.history)
             rows = offsets[i] + idx
-            rgb, mask = frames[rows], self.masks[i]
+            rgb, mask = frames[rows], self.masks[first + i]
             if self.augment:
                 rgb, mask = augment(rgb, mask, rng)
             yield {
                 "rgb": torch.from_numpy(np.ascontiguousarray(rgb)),
                 "mask": torch.from_numpy(mask),
-                "lang": torch.from_numpy(self.langs[i]),
+                "lang": torch.from_numpy(self.langs[first + i]),
                 "proprio": torch.from_numpy(labels["proprio"][rows]),
                 "action": torch.from_numpy(labels["action"][rows]),
                 "terminate": torch.from_numpy(labels["terminate"][rows]),

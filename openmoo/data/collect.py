@@ -48,6 +48,11 @@ class Plan:
     image_size: int = 128
     variant: str = "default"
     mix: str | None = None
+    # DAgger (`moo dagger`): roll this policy out instead of the expert, label every visited state
+    # with the expert, and keep every episode, successful or not
+    policy: str | None = None
+    beta: float = 0.0  # share of steps the expert executes instead of the policy
+    detector: str = "miniowl"  # the policy's masks
 
     def slot(self, k: int) -> tuple[str, str]:
         w = np.array([e[2] for e in self.entries], dtype=float)
@@ -60,6 +65,9 @@ class Plan:
     def comparable(self) -> dict:
         d = asdict(self)
         d["entries"] = [list(e) for e in self.entries]
+        if self.policy is None:  # expert datasets: the header reads as it did before DAgger existed
+            for k in ("policy", "beta", "detector"):
+                d.pop(k)
         return d
 
 
@@ -137,7 +145,7 @@ def record_episode(env, agent, seed: int, options: dict | None = None) -> Episod
         proprio.append(obs["proprio"])
         action.append(step.action if step.label is None else step.label)
         executed.append(step.action)
-        term.append(int(step.terminate))
+        term.append(int(step.terminate if step.label_terminate is None else step.label_terminate))
 
     r = run_episode(env, agent, seed, options, on_step=keep)
     meta = {
@@ -156,7 +164,8 @@ def record_episode(env, agent, seed: int, options: dict | None = None) -> Episod
         "variant": env.variant.name,
         "detections": None,  # filled in beside the episode by the detector (detections/<name>/)
     }
-    return EpisodeRecord(meta, rgb, np.array(proprio), np.array(action), np.array(executed), np.array(term, np.uint8), seg0[0])
+    return EpisodeRecord(meta, rgb, np.array(proprio), np.array(action), np.array(executed), np.array(term, np.uint8),
+                         seg0[0] if seg0 else env.render_seg())
 
 
 def _collect_slot(job: tuple[str, dict, int]) -> dict:
@@ -170,6 +179,8 @@ def _collect_slot(job: tuple[str, dict, int]) -> dict:
     if key not in _ENVS:
         _ENVS[key] = TabletopEnv(skill=skill, split=split, variant=plan.variant, image_size=plan.image_size, segmentation=False)
     env = _ENVS[key]
+    if plan.policy is not None:
+        return _relabel_slot(Path(root), plan, k, env)
     attempts = 0
     for attempt in range(plan.max_attempts):
         seed = plan.episode_seed(k, attempt)
@@ -183,6 +194,25 @@ def _collect_slot(job: tuple[str, dict, int]) -> dict:
     marker = episode_path(Path(root), k).with_suffix(".skip")
     marker.write_text(json.dumps({"slot": k, "attempts": attempts, "reason": rec.meta["reason"]}))
     return {"slot": k, "attempts": attempts, "success": False, "steps": 0}
+
+
+_AGENTS: dict = {}
+
+
+def _relabel_slot(root: Path, plan: Plan, k: int, env) -> dict:
+    """DAgger: one rollout of the plan's policy, every state labelled by the expert, always kept."""
+    from openmoo.episode import RelabelledAgent, make_agent
+
+    if (plan.policy, plan.detector) not in _AGENTS:
+        _AGENTS[(plan.policy, plan.detector)] = make_agent(plan.policy, plan.detector)
+    seed = plan.episode_seed(k, 0)
+    rec = record_episode(env, RelabelledAgent(_AGENTS[(plan.policy, plan.detector)], plan.beta, seed=seed), seed)
+    if not rec.rgb:  # the detector missed an object: no state was visited
+        episode_path(root, k).with_suffix(".skip").write_text(json.dumps({"slot": k, "attempts": 1, "reason": rec.meta["reason"]}))
+        return {"slot": k, "attempts": 1, "success": False, "steps": 0}
+    rec.meta |= {"policy": plan.policy, "policy_success": rec.meta["success"], "beta": plan.beta}
+    write_episode(root, k, rec)
+    return {"slot": k, "attempts": 1, "success": True, "steps": len(rec.rgb), "policy_success": rec.meta["policy_success"]}
 
 
 # ------------------------------------------------------------------------------ driver
@@ -214,7 +244,7 @@ def collect(root: str | Path, plan: Plan, episodes: int, workers: int = 1, comma
 
     todo = pending_slots(root, episodes)
     jobs = [(str(root), plan.comparable(), k) for k in todo]
-    stats = {"slots": len(todo), "episodes": 0, "attempts": 0, "skipped": 0}
+    stats = {"slots": len(todo), "episodes": 0, "attempts": 0, "skipped": 0, "policy_success": 0}
     t0 = time.perf_counter()
     bar = tqdm(total=episodes, initial=episodes - len(todo), desc="collect", unit="ep", disable=not progress)
 
@@ -222,6 +252,7 @@ def collect(root: str | Path, plan: Plan, episodes: int, workers: int = 1, comma
         stats["attempts"] += r["attempts"]
         stats["episodes"] += int(r["success"])
         stats["skipped"] += int(not r["success"])
+        stats["policy_success"] += int(r.get("policy_success", False))
         bar.update()
         rate = stats["episodes"] / max(time.perf_counter() - t0, 1e-9) * 3600
         bar.set_postfix(success=f"{stats['episodes'] / max(stats['attempts'], 1):.1%}", ep_per_h=f"{rate:.0f}")

@@ -1,0 +1,69 @@
+"""DAgger: a tiny policy's rollouts are labelled by the expert in the states the policy visited,
+kept as a dataset, and trained on beside the demonstrations."""
+
+import json
+
+import numpy as np
+import pytest
+
+from openmoo.cli import main
+from openmoo.data import Dataset, collect, make_plan
+from openmoo.policy import make_policy, preset, save_policy
+from openmoo.sim import TabletopEnv
+from openmoo.sim.expert import Expert
+
+
+@pytest.fixture(scope="module")
+def setup(tmp_path_factory):
+    root = tmp_path_factory.mktemp("dagger")
+    ckpt = save_policy(make_policy(preset("moo-tiny", history=2)), root / "policy", {"command": "test"})
+    demos = root / "demos"
+    collect(demos, make_plan(["pick"], "core", None, seed=4), 2, progress=False)
+    return root, ckpt, demos
+
+
+def test_relabelled_labels_are_the_experts_action_in_the_visited_state(setup, capsys):
+    root, ckpt, _ = setup
+    out = root / "round1"
+    assert main(["dagger", "--policy", str(ckpt), "--out", str(out), "--episodes", "2", "--skills", "pick", "--split", "core",
+                 "--detector", "oracle"]) == 0
+    assert "relabelled rollouts" in capsys.readouterr().out
+    ds = Dataset(out)
+    assert len(ds) == 2
+    for i in range(len(ds)):
+        ep = ds.episode(i)
+        m = ep.meta
+        assert m["policy"] == str(ckpt) and m["beta"] == 0.0 and "policy_success" in m
+        executed, labels = ep.array("executed"), ep.array("action")
+        # replay what the policy did; at each visited state the stored label is what the expert says there
+        env = TabletopEnv(skill=m["skill"], split=m["split"], segmentation=False)
+        obs, _ = env.reset(seed=m["seed"])
+        np.testing.assert_array_equal(obs["rgb"], ep.rgb(0))
+        expert = Expert()
+        for t in range(ep.steps):
+            np.testing.assert_array_equal(expert.act(env).action, labels[t])
+            np.testing.assert_array_equal(obs["proprio"], ep.array("proprio")[t])
+            obs, *_ = env.step({"action": executed[t], "terminate": 0})
+        assert not np.array_equal(executed, labels)  # an untrained policy does not act like the expert
+
+
+def test_training_reads_demonstrations_and_a_dagger_round_together(setup, tmp_path):
+    root, _, demos = setup
+    rollouts = root / "round1"
+    if not rollouts.exists():
+        pytest.skip("needs the rollouts of the test above")
+    out = tmp_path / "run"
+    assert main(["train", "--data", str(demos), str(rollouts), "--data-share", "0.5", "0.5", "--preset", "moo-tiny", "--history", "2",
+                 "--steps", "2", "--batch", "2", "--loader-workers", "0", "--detector", "oracle", "--out", str(out)]) == 0
+    meta = json.loads((out / "config.json").read_text())
+    assert meta["dataset"] == [str(demos), str(rollouts)] and meta["dataset_episodes"] == 4 and meta["data_share"] == [0.5, 0.5]
+    assert main(["train", "--data", str(demos), "--data-share", "0.5", "0.5", "--preset", "moo-tiny", "--steps", "2",
+                 "--out", str(tmp_path / "bad")]) == 2
+
+
+def test_bad_beta_or_policy_is_a_clear_error(setup, tmp_path, capsys):
+    _, ckpt, _ = setup
+    assert main(["dagger", "--policy", "no-such-policy", "--out", str(tmp_path / "x"), "--episodes", "1"]) == 2
+    assert "neither a shipped policy" in capsys.readouterr().err and not (tmp_path / "x").exists()
+    assert main(["dagger", "--policy", str(ckpt), "--beta", "1.5", "--out", str(tmp_path / "y"), "--episodes", "1"]) == 2
+    assert "--beta" in capsys.readouterr().err and not (tmp_path / "y").exists()
