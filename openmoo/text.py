@@ -20,6 +20,9 @@ class TextEncoder:
     def __init__(self, model_path: str | None = None, device: str = "cpu"):
         import torch
         from transformers import AutoModel, AutoTokenizer
+        from transformers.utils import logging as hf_logging
+
+        hf_logging.disable_progress_bar()  # a "Loading weights" bar on every command is noise
 
         if model_path is None:
             try:

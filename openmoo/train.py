@@ -58,7 +58,7 @@ def train(args: argparse.Namespace) -> Path:
     if args.resume and (out / "config.json").exists():
         policy = load_policy(out, device).train()
     else:
-        policy = make_policy(preset(args.preset, args.policy, history=args.history)).to(device)
+        policy = make_policy(preset(args.preset, args.policy, history=args.history, gripper_token=args.gripper_token)).to(device)
     cfg = policy.config
     datasets = [Dataset(d) for d in args.data]
     for d in datasets:
@@ -245,7 +245,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="share of training windows drawn from each --data folder (default: in proportion to its steps)")
     p.add_argument("--policy", default="moo", choices=list(POLICY_CLASSES))
     p.add_argument("--preset", default="moo-cpu", help="size preset: moo-cpu, moo-2m, moo-10m, moo-111m")
-    p.add_argument("--history", type=int, default=6)
+    p.add_argument("--history", type=int, default=6, help="frames per window (the expert needs only the current one)")
+    p.add_argument("--gripper-token", action="store_true", help="add a token with the gripper projected into the image (PolicyConfig.gripper_token)")
     p.add_argument("--detector", default="miniowl", help="masks from this detector on each first frame (miniowl, oracle, owlvit)")
     p.add_argument("--steps", type=int, default=2000)
     p.add_argument("--batch", type=int, default=32)

@@ -15,14 +15,15 @@ ROOT = Path(openmoo.__file__).parent
 # package (a top-level module or subpackage of openmoo) -> the openmoo packages it may import
 ALLOWED = {
     "action": set(),
+    "camera": set(),
     "instruction": set(),
     "mask": set(),
     "video": {"mask"},
     "text": set(),
     "checkpoint": set(),
     "catalog": {"instruction"},
-    "sim": {"action", "instruction", "catalog"},
-    "policy": {"action", "instruction", "mask", "text", "checkpoint"},
+    "sim": {"action", "camera", "instruction", "catalog"},
+    "policy": {"action", "camera", "instruction", "mask", "text", "checkpoint"},
     "detect": {"instruction", "text", "checkpoint", "mask"},
     "detect.training": {"detect", "instruction", "text", "checkpoint", "mask", "catalog", "sim"},
     "episode": {"action", "instruction", "mask", "video", "sim", "detect", "policy"},

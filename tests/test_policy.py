@@ -233,3 +233,27 @@ def test_mask_readout_finds_each_dot_and_pools_its_cell():
     assert r[0, 0, 0] == feats[0, 0, 0, 3] and r[0, 1, 0] == feats[0, 0, 3, 0]  # pooled at the dot's cell
     assert r[1, 1].abs().sum() == 0  # absent second dot: zeros
     assert mask_readout(mask).shape == (2, 2, 3)
+
+
+def test_gripper_token_reads_the_gripper_where_the_camera_sees_it():
+    from openmoo.camera import project
+    from openmoo.policy.base import gripper_readout
+
+    s = 64
+    tcp = np.array([[0.05, 0.02, 0.10], [-0.1, -0.05, 0.3]])
+    proprio = torch.zeros(2, 8)
+    proprio[:, :3] = torch.as_tensor(tcp, dtype=torch.float32)
+    mask = torch.zeros(2, s, s)
+    mask[:, 20, 30] = 1.0
+    feats = torch.arange(2 * 4 * 8 * 8, dtype=torch.float32).view(2, 4, 8, 8)
+    out = gripper_readout(proprio, mask, feats, s)
+    assert out.shape == (2, 4 + 2 + 6)
+    uv = project(tcp, s)
+    np.testing.assert_allclose(out[:, 4:6].numpy(), (uv - 0.5) / (s - 1) * 2 - 1, atol=1e-5)
+    dot = np.array([30, 20]) / (s - 1) * 2 - 1  # the dot at column 30, row 20
+    np.testing.assert_allclose(out[:, 6:8].numpy(), dot - out[:, 4:6].numpy(), atol=1e-5)
+    assert out[:, 8].tolist() == [1.0, 1.0] and out[:, 11].tolist() == [0.0, 0.0]  # first dot present, second absent
+    cfg = tiny("moo", gripper_token=True)
+    p = make_policy(cfg)
+    assert p.frame_tokens == make_policy(tiny("moo")).frame_tokens + 1
+    assert torch.isfinite(p(batch(cfg))["loss"])

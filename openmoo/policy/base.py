@@ -47,6 +47,9 @@ class PolicyConfig:
     tokens: int = 8  # TokenLearner tokens per frame
     transformer: TransformerSpec = field(default_factory=lambda: TransformerSpec(width=128, layers=2, heads=4))
     use_proprio: bool = True  # a proprioception token per frame (not in RT-1; helps precise grasps)
+    # one more token per frame: the gripper projected into the image (the camera is fixed and known),
+    # its offset to each mask dot, and the features pooled where it is (see gripper_readout)
+    gripper_token: bool = False
     mask_dilation: int = 5  # the mask's dots are max-pooled to this size before the first conv
     # the encoder's last feature map gets pixel-coordinate channels before TokenLearner, so tokens
     # carry where they looked (all kinds)
@@ -106,6 +109,31 @@ def mask_readout(mask: torch.Tensor, feats: torch.Tensor | None = None) -> torch
     return torch.stack(out, 1)
 
 
+def gripper_readout(proprio: torch.Tensor, mask: torch.Tensor | None, feats: torch.Tensor, image_size: int) -> torch.Tensor:
+    """Where the gripper is in the image, and where the mask's dots are from it.
+
+    proprio (N, 8) (TCP position first), mask (N, H, W) or None, feats (N, C, h, w) ->
+    (N, C + 2 + 3 * 2): features sampled at the gripper's pixel, its x, y in [-1, 1] (the mask
+    readout's coordinates), and per dot its offset (dx, dy) from the gripper and its presence."""
+    from openmoo.camera import projection
+
+    rot, pos, f = projection(image_size)
+    rot_t = torch.as_tensor(rot, dtype=proprio.dtype, device=proprio.device)
+    c = (proprio[:, :3] - torch.as_tensor(pos, dtype=proprio.dtype, device=proprio.device)) @ rot_t.T
+    depth = c[:, 2].clamp(min=1e-3)
+    u = image_size / 2 + f * c[:, 0] / depth
+    v = image_size / 2 - f * c[:, 1] / depth
+    xy = torch.stack([(u - 0.5) / (image_size - 1), (v - 0.5) / (image_size - 1)], 1) * 2 - 1  # pixel centres -> [-1, 1]
+    xy = xy.clamp(-1.5, 1.5)
+    at = F.grid_sample(feats, xy.to(feats.dtype)[:, None, None], align_corners=True)[:, :, 0, 0]  # (N, C)
+    parts = [at, xy.to(feats.dtype)]
+    dots = mask_readout(mask)[..., -3:] if mask is not None else torch.zeros(len(proprio), len(MASK_VALUES), 3, device=proprio.device)
+    for k in range(len(MASK_VALUES)):
+        present = dots[:, k, 2:3].to(feats.dtype)
+        parts += [(dots[:, k, :2].to(feats.dtype) - parts[1]) * present, present]
+    return torch.cat(parts, 1)
+
+
 class TokenPolicy(nn.Module):
     """Image history (+ mask) + language -> discretised actions. Subclasses set what goes in."""
 
@@ -125,7 +153,9 @@ class TokenPolicy(nn.Module):
         self.frame_mask_tokens = c.mask_tokens and self.uses_mask and self.mask_in_image
         self.mask_proj = nn.Linear(feat_ch + 3, d) if self.frame_mask_tokens else None
         self.proprio = nn.Linear(8, d) if c.use_proprio else None
-        self.frame_tokens = c.tokens + (len(MASK_VALUES) if self.frame_mask_tokens else 0) + (1 if c.use_proprio else 0)
+        self.gripper_proj = nn.Linear(feat_ch + 2 + 3 * len(MASK_VALUES), d) if c.gripper_token else None
+        self.frame_tokens = (c.tokens + (len(MASK_VALUES) if self.frame_mask_tokens else 0) + (1 if c.use_proprio else 0)
+                             + (1 if c.gripper_token else 0))
         self.transformer = FrameTransformer(c.transformer, c.history, self.frame_tokens, cross_attention=self.cross_attention)
         self.head = ActionHead(d, ACTION_DIMS, c.bins)
         self.tokenizer = ActionTokenizer(bins=c.bins)
@@ -176,6 +206,8 @@ class TokenPolicy(nn.Module):
             tok = torch.cat([tok, self.mask_proj(mask_readout(mask, feats))], 1)
         if self.proprio is not None:
             tok = torch.cat([tok, self.proprio(proprio)[:, None]], 1)
+        if self.gripper_proj is not None:
+            tok = torch.cat([tok, self.gripper_proj(gripper_readout(proprio, mask, feats, self.config.image_size))[:, None]], 1)
         return tok
 
     def logits(self, tokens: torch.Tensor, memory: torch.Tensor | None) -> tuple[torch.Tensor, torch.Tensor]:

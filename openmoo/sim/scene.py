@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from openmoo.camera import CAMERA_FOVY, CAMERA_LOOKAT, CAMERA_POS, camera_axes
 from openmoo.catalog import ObjectSpec
 from openmoo.catalog.shapes import rgba
 from openmoo.sim.variants import Variant
@@ -21,9 +22,6 @@ TIMESTEP = 0.002
 TABLE_HALF = (0.45, 0.35)
 WORKSPACE_LO = np.array([-0.22, -0.14, 0.0])  # where objects are placed (x, y)
 WORKSPACE_HI = np.array([0.22, 0.16, 0.0])
-CAMERA_POS = np.array([0.0, -0.42, 0.62])
-CAMERA_LOOKAT = np.array([0.0, 0.03, 0.0])
-CAMERA_FOVY = 45.0
 
 FINGER_OPEN = 0.05  # each finger's travel from the centre: jaw gap up to 2 * 0.05 = 0.10 m
 FINGER_HALF = (0.006, 0.011, 0.0325)  # finger box half sizes (thickness, width, length)
@@ -44,11 +42,7 @@ def _f(v) -> str:
 
 
 def _camera_axes(pos: np.ndarray, lookat: np.ndarray) -> str:
-    fwd = lookat - pos
-    fwd /= np.linalg.norm(fwd)
-    right = np.cross(fwd, [0.0, 0.0, 1.0])
-    right /= np.linalg.norm(right)
-    up = np.cross(right, fwd)
+    right, up, _ = camera_axes(pos, lookat)
     return _f(np.concatenate([right, up]))
 
 
