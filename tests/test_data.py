@@ -140,3 +140,14 @@ def test_cli_stats_show_check(small, tmp_path, capsys):
     assert (tmp_path / "e.gif").stat().st_size > 1000
     assert main(["dataset", "show", root, "--episode", "9"]) == 2
     assert main(["dataset", "check", root]) == 0
+
+
+def test_open_episode_files_are_bounded(small, monkeypatch):
+    """A large dataset opened by the trainer and its loader must not run out of file handles."""
+    from openmoo.data import format as fmt
+
+    monkeypatch.setattr(fmt, "MAX_OPEN", 2)
+    ds = Dataset(small[0])
+    assert len(ds) > 2
+    frames = [ds.episode(i).rgb(0) for i in range(len(ds))] + [ds.episode(0).rgb(1)]
+    assert len(fmt._open_files) <= 2 and all(f.shape == (128, 128, 3) for f in frames)

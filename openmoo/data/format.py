@@ -27,6 +27,7 @@ episode the window is padded by repeating frame 0 (and ``pad_mask`` says which s
 
 from __future__ import annotations
 
+import collections
 import io
 import json
 import os
@@ -95,30 +96,47 @@ def write_episode(root: Path, index: int, rec: EpisodeRecord) -> Path:
     return path
 
 
+# Episode files kept open at once, across every reader in the process (a dataset of 10,000 episodes
+# opened twice, by the trainer and its loader, would pass the usual limit of open files).
+MAX_OPEN = 256
+_open_files: collections.OrderedDict = collections.OrderedDict()
+
+
 class EpisodeFile:
-    """Lazy reader of one episode file; members are read on demand."""
+    """Lazy reader of one episode file; members are read on demand. The zip is reopened when needed:
+    at most ``MAX_OPEN`` episode files stay open in a process (least recently used closed first)."""
 
     def __init__(self, path: Path):
         self.path = Path(path)
+        self._zip = None
         try:
-            self._zip = zipfile.ZipFile(self.path)
-            self.meta = json.loads(self._zip.read("meta.json"))
+            self.meta = json.loads(self._archive().read("meta.json"))
         except (zipfile.BadZipFile, KeyError, json.JSONDecodeError, OSError, EOFError) as e:
             raise DatasetError(f"{self.path}: corrupt or truncated episode file ({e})") from None
         v = self.meta.get("format_version")
         if v != FORMAT_VERSION:
             raise DatasetError(f"{self.path}: episode format version {v}, this openmoo reads {FORMAT_VERSION}")
         self.steps = int(self.meta["steps"])
-        names = set(self._zip.namelist())
+        names = set(self._archive().namelist())
         missing = [n for n in ("proprio.npy", "action.npy", "terminate.npy", "seg0.png") if n not in names]
         missing += [f"rgb/{t:04d}.png" for t in (0, self.steps - 1) if f"rgb/{t:04d}.png" not in names]
         if missing:
             raise DatasetError(f"{self.path}: missing members {missing}")
         self._arrays: dict[str, np.ndarray] = {}
 
+    def _archive(self) -> zipfile.ZipFile:
+        if self._zip is None:
+            self._zip = zipfile.ZipFile(self.path)
+            _open_files[id(self)] = self
+            while len(_open_files) > MAX_OPEN:
+                _open_files.popitem(last=False)[1].close()
+        else:
+            _open_files.move_to_end(id(self), last=True)
+        return self._zip
+
     def _read(self, name: str) -> bytes:
         try:
-            return self._zip.read(name)
+            return self._archive().read(name)
         except (zipfile.BadZipFile, KeyError, OSError, EOFError) as e:
             raise DatasetError(f"{self.path}: cannot read {name} ({e})") from None
 
@@ -138,7 +156,7 @@ class EpisodeFile:
     def verify(self) -> None:
         """Read every member and check its CRC (slow; `moo dataset check`)."""
         try:
-            bad = self._zip.testzip()
+            bad = self._archive().testzip()
         except (zipfile.BadZipFile, OSError, EOFError) as e:
             raise DatasetError(f"{self.path}: {e}") from None
         if bad is not None:
@@ -148,4 +166,7 @@ class EpisodeFile:
                 raise DatasetError(f"{self.path}: {n} has {len(self.array(n))} rows, expected {self.steps}")
 
     def close(self) -> None:
-        self._zip.close()
+        if self._zip is not None:
+            self._zip.close()
+            self._zip = None
+            _open_files.pop(id(self), None)

@@ -1,0 +1,39 @@
+#!/usr/bin/env bash
+# Rebuild a shipped policy from nothing: demonstrations, held-out episodes, training, evaluation.
+# Every step continues where it stopped when run again (collection and evaluation resume by slot,
+# training with --resume from its last checkpoint), so the recipe can run in pieces.
+#
+#   recipes/policies.sh moo          # MOO, the shipped miniowl's masks in the loop
+#   recipes/policies.sh rt1          # RT-1 (no mask: the full instruction)
+#   recipes/policies.sh vima_like    # VIMA-like (the mask as prompt tokens)
+#   recipes/policies.sh moo-oracle   # MOO with ground-truth masks (the upper bound)
+#   recipes/policies.sh moo-nomask   # MOO with an all-zero mask (the no-grounding control)
+#
+# Environment: MOO (the command, default `moo`), WORKERS (default 2), STEPS (default 20000).
+set -euo pipefail
+name=${1:?usage: recipes/policies.sh moo|rt1|vima_like|moo-oracle|moo-nomask}
+MOO=${MOO:-moo}
+WORKERS=${WORKERS:-2}
+STEPS=${STEPS:-20000}
+case "$name" in
+  moo)        kind=moo;       detector=miniowl ;;
+  rt1)        kind=rt1;       detector=miniowl ;;  # RT-1 reads no mask; the detector is not used
+  vima_like)  kind=vima_like; detector=miniowl ;;
+  moo-oracle) kind=moo;       detector=oracle ;;
+  moo-nomask) kind=moo;       detector=none ;;
+  *) echo "unknown recipe $name: moo, rt1, vima_like, moo-oracle or moo-nomask" >&2; exit 2 ;;
+esac
+
+# 1. demonstrations (seed 0) and held-out validation episodes (seed 1): about 27 minutes on 2 cores
+$MOO collect --out data/paper10k --mix paper --episodes 10000 --workers "$WORKERS" --seed 0 --noise 0.01
+$MOO collect --out data/val --mix paper --episodes 300 --workers "$WORKERS" --seed 1 --noise 0.01
+
+# 2. behaviour cloning, one frame of history, validation every 1000 steps
+run=runs/$name
+resume=()
+[ -f "$run/train_state.pt" ] && resume=(--resume)
+$MOO train --data data/paper10k --val-data data/val --policy "$kind" --preset moo-cpu --history 1 --steps "$STEPS" \
+  --batch 32 --threads 2 --save-every 500 --keep-every 2500 --val-every 1000 --detector "$detector" --out "$run" "${resume[@]}"
+
+# 3. closed loop: five skills x three splits x 50 episodes, with the same mask source
+$MOO eval --policy "$run" --skills all --episodes 50 --workers "$WORKERS" --detector "$detector" --out "results/$name"
