@@ -9,12 +9,12 @@
 #   recipes/policies.sh moo-oracle   # MOO with ground-truth masks (the upper bound)
 #   recipes/policies.sh moo-nomask   # MOO with an all-zero mask (the no-grounding control)
 #
-# Environment: MOO (the command, default `moo`), WORKERS (default 2), STEPS (default 20000).
+# Environment: MOO (the command, default `moo`), WORKERS (default 2), STEPS (default 15000).
 set -euo pipefail
 name=${1:?usage: recipes/policies.sh moo|rt1|vima_like|moo-oracle|moo-nomask}
 MOO=${MOO:-moo}
 WORKERS=${WORKERS:-2}
-STEPS=${STEPS:-20000}
+STEPS=${STEPS:-15000}
 case "$name" in
   moo)        kind=moo;       detector=miniowl ;;
   rt1)        kind=rt1;       detector=miniowl ;;  # RT-1 reads no mask; the detector is not used

@@ -3,3 +3,22 @@ import os
 os.environ.setdefault("HF_HUB_OFFLINE", "1")
 os.environ.setdefault("MUJOCO_GL", "egl")
 os.environ.setdefault("LP_NUM_THREADS", "1")
+
+import pytest  # noqa: E402
+
+
+@pytest.fixture
+def blind_detector():
+    """A registered detector named "blind" that finds nothing, removed again after the test."""
+    from openmoo.detect import _CACHE, DETECTORS, QueryResult
+
+    class Blind:
+        name, version = "blind", "0"
+
+        def detect(self, image, queries):
+            return [QueryResult(i, []) for i in range(len(queries))]
+
+    DETECTORS["blind"] = lambda **kw: Blind()
+    yield "blind"
+    DETECTORS.pop("blind")
+    _CACHE.pop("blind", None)

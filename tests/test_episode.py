@@ -3,7 +3,6 @@
 import numpy as np
 import pytest
 
-from openmoo.detect import _CACHE, DETECTORS, QueryResult
 from openmoo.episode import EpisodeVideo, ExpertAgent, PolicyAgent, run_episode
 from openmoo.policy import make_policy, preset
 from openmoo.sim import TabletopEnv
@@ -55,24 +54,13 @@ def test_no_mask_control_gives_a_zero_mask():
     assert float(policy._episode["mask"].abs().sum()) == 0.0
 
 
-def test_not_found_ends_before_the_first_step_and_still_records_the_first_frame(tmp_path):
-    class Blind:
-        name, version = "blind", "0"
-
-        def detect(self, image, queries):
-            return [QueryResult(i, []) for i in range(len(queries))]
-
-    DETECTORS["blind"] = lambda **kw: Blind()
-    try:
-        env = TabletopEnv(skill="move_near", segmentation=False)
-        video = EpisodeVideo()
-        r = run_episode(env, PolicyAgent(tiny_policy(), detector="blind"), seed=0, on_step=video)
-        assert r.not_found and not r.success and r.steps == 0 and r.reason.startswith("object not found")
-        assert r.grounding.boxes == [None, None] and len(video.frames) == 1
-        assert video.write(tmp_path / "nf.mp4", r).stat().st_size > 1000
-    finally:
-        DETECTORS.pop("blind")
-        _CACHE.pop("blind", None)
+def test_not_found_ends_before_the_first_step_and_still_records_the_first_frame(tmp_path, blind_detector):
+    env = TabletopEnv(skill="move_near", segmentation=False)
+    video = EpisodeVideo()
+    r = run_episode(env, PolicyAgent(tiny_policy(), detector=blind_detector), seed=0, on_step=video)
+    assert r.not_found and not r.success and r.steps == 0 and r.reason.startswith("object not found")
+    assert r.grounding.boxes == [None, None] and len(video.frames) == 1
+    assert video.write(tmp_path / "nf.mp4", r).stat().st_size > 1000
 
 
 def test_video_composer_layout(tmp_path):

@@ -106,27 +106,14 @@ def test_unknown_skill_policy_or_variant_is_a_clear_error(tmp_path, capsys):
     assert not (tmp_path / "ev").exists()
 
 
-def test_detector_that_finds_nothing_is_reported_not_crashed(trained, tmp_path, capsys):
-    from openmoo.detect import _CACHE, DETECTORS, QueryResult
-
-    class Blind:
-        name, version = "blind", "0"
-
-        def detect(self, image, queries):
-            return [QueryResult(i, []) for i in range(len(queries))]
-
-    DETECTORS["blind"] = lambda **kw: Blind()
-    try:
-        _, ckpt = trained
-        video = tmp_path / "run.mp4"
-        assert main(["run", "pick red soda can", "--policy", str(ckpt), "--detector", "blind", "--video", str(video), "--json"]) == 1
-        res = json.loads(capsys.readouterr().out)
-        assert res["not_found"] and "object not found" in res["reason"] and res["detections"] == {"red soda can": None}
-        assert (tmp_path / "run.png").exists() and not video.exists()
-        assert main(["eval", "--policy", str(ckpt), "--skills", "pick", "--splits", "seen", "--episodes", "1", "--detector", "blind",
-                     "--out", str(tmp_path / "ev"), "--json"]) == 0
-        cell = json.loads(capsys.readouterr().out)["policy"]["cells"]["pick/seen"]
-        assert cell["not_found"] == 1 and cell["success"] == 0
-    finally:
-        DETECTORS.pop("blind")
-        _CACHE.pop("blind", None)
+def test_detector_that_finds_nothing_is_reported_not_crashed(trained, tmp_path, capsys, blind_detector):
+    _, ckpt = trained
+    video = tmp_path / "run.mp4"
+    assert main(["run", "pick red soda can", "--policy", str(ckpt), "--detector", blind_detector, "--video", str(video), "--json"]) == 1
+    res = json.loads(capsys.readouterr().out)
+    assert res["not_found"] and "object not found" in res["reason"] and res["detections"] == {"red soda can": None}
+    assert (tmp_path / "run.png").exists() and not video.exists()
+    assert main(["eval", "--policy", str(ckpt), "--skills", "pick", "--splits", "seen", "--episodes", "1", "--detector", blind_detector,
+                 "--out", str(tmp_path / "ev"), "--json"]) == 0
+    cell = json.loads(capsys.readouterr().out)["policy"]["cells"]["pick/seen"]
+    assert cell["not_found"] == 1 and cell["success"] == 0
