@@ -90,7 +90,6 @@ def _collect(args) -> int:
 
 def _dagger(args) -> int:
     from openmoo.data import collect, make_plan
-
     from openmoo.policy import load_named
 
     if not 0.0 <= args.beta <= 1.0:

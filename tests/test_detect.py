@@ -190,8 +190,8 @@ def test_miniowl_weights_folder_errors(tmp_path):
 
 
 def test_threshold_sweep_trades_hits_for_rejection_monotonically():
-    from openmoo.detect.training.bench import threshold_sweep
     from openmoo.detect.miniowl import MiniOwlDetector
+    from openmoo.detect.training.bench import threshold_sweep
 
     det = MiniOwlDetector.load()
     before = det.threshold

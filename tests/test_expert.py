@@ -2,8 +2,8 @@ import numpy as np
 import pytest
 
 from openmoo.catalog import SKILLS
-from openmoo.sim import TabletopEnv
 from openmoo.episode import ExpertAgent, run_episode
+from openmoo.sim import TabletopEnv
 from openmoo.sim.expert import Expert
 
 

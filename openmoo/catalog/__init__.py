@@ -30,8 +30,8 @@ from pathlib import Path
 
 import yaml
 
-from openmoo.instruction import TEMPLATES
 from openmoo.catalog.shapes import BUILDERS, COLORS, Shape, build_shape
+from openmoo.instruction import TEMPLATES
 
 CATALOG_FORMAT = 1
 SKILLS = tuple(TEMPLATES)  # the skill names are the instruction templates' (openmoo.instruction)

@@ -87,8 +87,8 @@ def make_plan(skills: list[str] | None, split: str, mix: str | None, **kw) -> Pl
 
 
 def dataset_header(plan: Plan, episodes: int, command: str) -> dict:
-    from openmoo.catalog import load_catalog
     from openmoo import action
+    from openmoo.catalog import load_catalog
     from openmoo.sim import env as env_mod
     from openmoo.sim import scene
 

@@ -30,8 +30,8 @@ import gymnasium as gym
 import mujoco
 import numpy as np
 
-from openmoo.catalog import SPLITS, Catalog, check_choice, load_catalog
 from openmoo.action import ACTION_HIGH, ACTION_LOW, CONTROL_HZ
+from openmoo.catalog import SPLITS, Catalog, check_choice, load_catalog
 from openmoo.instruction import Instruction
 from openmoo.instruction import make as make_instruction
 from openmoo.sim.geometry import quat_mul, rotvec_to_quat, slerp
