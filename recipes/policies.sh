@@ -9,7 +9,8 @@
 #   recipes/policies.sh moo-oracle   # MOO with ground-truth masks (the upper bound)
 #   recipes/policies.sh moo-nomask   # MOO with an all-zero mask (the no-grounding control)
 #
-# Environment: MOO (the command, default `moo`), WORKERS (default 2), STEPS (default 15000).
+# Environment: MOO (the command, default `moo`), WORKERS (default 2), STEPS (default 15000),
+# TRAIN_ARGS (more `moo train` options, e.g. TRAIN_ARGS=--gripper-token; word-split).
 set -euo pipefail
 name=${1:?usage: recipes/policies.sh moo|rt1|vima_like|moo-oracle|moo-nomask}
 MOO=${MOO:-moo}
@@ -33,7 +34,7 @@ run=runs/$name
 resume=()
 [ -f "$run/train_state.pt" ] && resume=(--resume)
 $MOO train --data data/paper10k --val-data data/val --policy "$kind" --preset moo-cpu --history 1 --steps "$STEPS" \
-  --batch 32 --threads 2 --save-every 500 --keep-every 2500 --val-every 1000 --detector "$detector" --out "$run" "${resume[@]}"
+  --batch 32 --threads 2 --save-every 500 --keep-every 2500 --val-every 1000 --detector "$detector" --out "$run" "${resume[@]}" ${TRAIN_ARGS:-}
 
 # 3. closed loop: five skills x three splits x 50 episodes, with the same mask source
 $MOO eval --policy "$run" --skills all --episodes 50 --workers "$WORKERS" --detector "$detector" --out "results/$name"
