@@ -18,7 +18,8 @@ it, and once more with the final observation and ``step=None``.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field
+import os
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Protocol
 
@@ -141,13 +142,18 @@ class RelabelledAgent:
         return Step(action, bool(terminate), label=label.action, label_terminate=bool(label.terminate))
 
 
+def policy_label(ref: str) -> str:
+    """A short name for a policy reference: a checkpoint folder's own name, else the name itself."""
+    return Path(ref).name if os.sep in ref or Path(ref).exists() else ref
+
+
 def make_agent(ref: str, detector: str = "miniowl"):
     """``expert``, a shipped policy name (moo, rt1, vima_like) or a checkpoint folder, with its detector."""
     if ref == "expert":
         return ExpertAgent()
     from openmoo.policy import load_named
 
-    return PolicyAgent(load_named(ref), detector, name=Path(ref).name if Path(ref).is_dir() else ref)
+    return PolicyAgent(load_named(ref), detector, name=policy_label(ref))
 
 
 @dataclass
@@ -167,9 +173,6 @@ class EpisodeResult:
     truncated: bool  # ended at the skill's time limit
     clipped: int  # action values the env clipped to its bounds, over the episode
     not_found: bool  # the detector missed an instruction object: no step was taken
-
-    def to_json(self) -> dict:
-        return asdict(self)
 
 
 OnStep = Callable[[TabletopEnv, dict, "Step | None"], None]
@@ -245,7 +248,7 @@ class EpisodeVideo:
         out = [caption(self.first_frame(result), [result.instruction, header])] * 6
         scale = self._enlarged(self.frames[0])[1]
         dots = box_centres(g.boxes, scale)
-        for t, f in enumerate(self.frames[1:-1] if len(self.frames) > 2 else [], start=1):
+        for t, f in enumerate(self.frames[1:-1], start=1):
             out.append(caption(draw_dots(self._enlarged(f)[0], dots), [result.instruction, f"{result.agent}  step {t}"]))
         final = self._enlarged(self.frames[-1])[0]
         verdict = f"{'SUCCESS' if result.success else 'FAILURE'}: {result.reason}"
@@ -267,4 +270,4 @@ class EpisodeVideo:
 
 
 __all__ = ["Agent", "EpisodeResult", "EpisodeVideo", "ExpertAgent", "Grounding", "PolicyAgent", "RelabelledAgent", "Step", "make_agent",
-           "run_episode"]
+           "policy_label", "run_episode"]

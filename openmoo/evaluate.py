@@ -34,7 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from openmoo.catalog import EVAL_SPLITS
-from openmoo.episode import EpisodeVideo, make_agent, run_episode
+from openmoo.episode import EpisodeVideo, make_agent, policy_label, run_episode
 from openmoo.reports import format_comparison, format_objects, format_table, plot_comparison, plot_curve, summarize
 from openmoo.sim.env import TabletopEnv
 from openmoo.sim.skills import get_skill
@@ -219,10 +219,6 @@ def evaluate(
         (out / "results.json").write_text(json.dumps(summary, indent=1))
         (out / "results.md").write_text(format_table(summary, skills, splits) + "\n\n" + format_objects(summary) + "\n")
     return summary
-
-
-def policy_label(ref: str) -> str:
-    return Path(ref).name if os.sep in ref or Path(ref).exists() else ref
 
 
 def evaluate_many(policies: list[str], skills: list[str], splits: list[str], episodes: int, out: str | Path, **kw) -> dict[str, dict]:

@@ -26,7 +26,7 @@ import numpy as np
 import torch
 
 from openmoo.data.dataset import Dataset
-from openmoo.policy import POLICY_CLASSES, load_policy, make_policy, preset, save_policy, train_seconds
+from openmoo.policy import POLICY_CLASSES, PRESETS, load_policy, make_policy, preset, save_policy, train_seconds
 from openmoo.windows import METRICS, ValidationSet, WindowSource, dataset_langs, dataset_masks
 
 
@@ -243,10 +243,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--data-share", type=float, nargs="+", metavar="W",
                    help="share of training windows drawn from each --data folder (default: in proportion to its steps)")
     p.add_argument("--policy", default="moo", choices=list(POLICY_CLASSES))
-    p.add_argument("--preset", default="moo-cpu", help="size preset: moo-cpu, moo-2m, moo-10m, moo-111m")
+    p.add_argument("--preset", default="moo-cpu", help=f"size preset: {', '.join(PRESETS)}")
     p.add_argument("--history", type=int, default=6, help="frames per window (the expert needs only the current one)")
     p.add_argument("--gripper-token", action="store_true", help="add a token with the gripper projected into the image (PolicyConfig.gripper_token)")
-    p.add_argument("--detector", default="miniowl", help="masks from this detector on each first frame (miniowl, oracle, owlvit)")
+    p.add_argument("--detector", default="miniowl",
+                   help="masks from this detector on each first frame: a backend of `moo detect`, oracle (ground truth), "
+                        "none (all-zero masks, the no-grounding control), or a miniowl weights folder")
     p.add_argument("--steps", type=int, default=2000)
     p.add_argument("--batch", type=int, default=32)
     p.add_argument("--lr", type=float, default=1e-3)
