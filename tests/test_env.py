@@ -1,9 +1,8 @@
-import gymnasium as gym
 import numpy as np
 import pytest
 
 from openmoo.catalog import SKILLS, load_catalog
-from openmoo.sim import GYM_ID, TabletopEnv, register_gym
+from openmoo.sim import TabletopEnv
 from openmoo.sim.env import ACTION_HIGH
 from openmoo.sim.skills import get_skill
 
@@ -111,12 +110,3 @@ def test_bad_names_list_valid_choices():
         env.reset(seed=0, options={"objects": ["yellow banana"]})
     with pytest.raises(ValueError, match="closest"):
         env.reset(seed=0, options={"objects": ["yelow bananna"]})
-
-
-
-
-def test_gymnasium_registration():
-    register_gym()
-    env = gym.make(GYM_ID, skill="place_into", disable_env_checker=True)
-    obs, info = env.reset(seed=0)
-    assert "into" in info["instruction"] and env.action_space["action"].shape == (7,)

@@ -46,6 +46,12 @@ SUBSTEPS = round(1.0 / (CONTROL_HZ * TIMESTEP))
 HAND_START = np.array([0.0, -0.1, 0.3])
 TCP_LO = np.array([-0.4, -0.32, 0.02])  # the commanded TCP stays in this box
 TCP_HI = np.array([0.4, 0.34, 0.45])
+# proprio bounds (for the observation space; nothing is clipped): the TCP box widened by 10 cm, as the
+# measured TCP trails the command (< 2 cm under random actions); a unit quaternion; the jaw gap, which
+# the fingers pressed tilted into the table push past its 0-0.10 m joint range (-0.014 to 0.173 m
+# seen under random actions)
+PROPRIO_LOW = np.array([*(TCP_LO - 0.1), -1, -1, -1, -1, -0.1], np.float32)
+PROPRIO_HIGH = np.array([*(TCP_HI + 0.1), 1, 1, 1, 1, 0.3], np.float32)
 SIM_VERSION = "1"
 MIN_VISIBLE_PX = 20  # at 128 x 128: each instruction object shows at least this many pixels at reset
 MAX_LAYOUTS = 10
@@ -95,7 +101,7 @@ class TabletopEnv(gym.Env):
         s = image_size
         spaces = {
             "rgb": gym.spaces.Box(0, 255, (s, s, 3), np.uint8),
-            "proprio": gym.spaces.Box(-np.inf, np.inf, (8,), np.float32),
+            "proprio": gym.spaces.Box(PROPRIO_LOW, PROPRIO_HIGH, dtype=np.float32),
         }
         if segmentation:
             spaces["seg"] = gym.spaces.Box(-1, 64, (s, s), np.int32)

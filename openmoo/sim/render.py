@@ -7,20 +7,28 @@ fresh model is compiled for every scene here, so the context is made once and on
 
 from __future__ import annotations
 
+import os
+
 import mujoco
 import numpy as np
 
 _GL = None
+_GL_PID = None
 
 
 def _gl_context():
-    global _GL
+    global _GL, _GL_PID
+    if _GL is not None and _GL_PID != os.getpid():
+        # an EGL context does not survive fork: the child would hang on its first render
+        raise RuntimeError("this process was forked from one that had already rendered, and an OpenGL context does not survive "
+                           "fork: start worker processes with the spawn method (multiprocessing.get_context('spawn'), or "
+                           "gymnasium.make_vec(..., vectorization_mode='async', vector_kwargs={'context': 'spawn'}))")
     if _GL is None:
         from mujoco.rendering.classic import gl_context
 
         if gl_context.GLContext is None:
             raise RuntimeError("no OpenGL backend: set MUJOCO_GL=egl (or osmesa) before importing mujoco")
-        _GL = gl_context.GLContext(64, 64)
+        _GL, _GL_PID = gl_context.GLContext(64, 64), os.getpid()
     _GL.make_current()
     return _GL
 
