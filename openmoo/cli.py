@@ -20,6 +20,8 @@ import argparse
 import json
 import sys
 
+from openmoo.argtypes import non_empty, non_negative_int
+
 
 def _catalog(args) -> int:
     from openmoo.catalog import SPLITS, load_catalog
@@ -178,7 +180,12 @@ def _detect(args) -> int:
     from openmoo.instruction import detector_prompt
     from openmoo.video import draw_detections
 
-    image = np.asarray(Image.open(args.image).convert("RGB"))
+    try:
+        image = np.asarray(Image.open(args.image).convert("RGB"))
+    except FileNotFoundError:
+        raise ValueError(f"image {args.image!r}: no such file") from None
+    except OSError as e:  # PIL's UnidentifiedImageError, a folder, a truncated file
+        raise ValueError(f"image {args.image!r} is not an image PIL can read (PNG, JPEG, ...): {e}") from None
     kw = {"path": args.weights} if args.weights and args.detector == "miniowl" else ({"model": args.weights} if args.weights else {})
     det = make_detector(args.detector, **kw)
     results = det.detect(image, [detector_prompt(d) for d in args.descriptions])
@@ -253,7 +260,8 @@ def _learning_curve(args) -> int:
     splits = parse_list(args.splits, ALL_SPLITS, "split")
     curve = learning_curve(args.run, skills, splits, args.episodes, args.out, detector=args.detector, workers=args.workers, videos=0)
     out = args.out or f"{args.run}/curve"
-    print(open(f"{out}/curve.md").read() + f"chart: {out}/curve.png")
+    with open(f"{out}/curve.md") as f:
+        print(f.read() + f"chart: {out}/curve.png")
     return 0 if curve["points"] else 1
 
 
@@ -318,10 +326,10 @@ def build_parser() -> argparse.ArgumentParser:
     c.set_defaults(fn=_catalog)
 
     r = sub.add_parser("run", help="run one instruction in the simulator and record a video")
-    r.add_argument("instruction", help='e.g. "pick red soda can"')
+    r.add_argument("instruction", type=non_empty("pick red soda can"), help='e.g. "pick red soda can"')
     r.add_argument("--policy", default="moo", help=f"a shipped policy ({_shipped()}; default moo), a checkpoint folder, or expert")
     r.add_argument("--detector", default="miniowl", help=f"mask source: {_mask_sources()} (default miniowl), or a miniowl weights folder")
-    r.add_argument("--seed", type=int, default=0)
+    r.add_argument("--seed", type=non_negative_int, default=0)
     r.add_argument("--scene-objects", nargs="+", metavar="OBJ", help="distractors to put in the scene")
     r.add_argument("--variant", default="default", help=f"scene variant: {_variants()}")
     r.add_argument("--video", metavar="PATH", help="write an .mp4 or .gif (and a .png of the first frame)")
@@ -345,7 +353,7 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--mix", help=f"a preset instead of --skills/--split: {_mixes()} (paper: core objects in every skill, diverse in pick)")
     c.add_argument("--episodes", type=int, required=True)
     c.add_argument("--workers", type=int, default=1)
-    c.add_argument("--seed", type=int, default=0)
+    c.add_argument("--seed", type=non_negative_int, default=0)
     c.add_argument("--noise", type=float, default=0.0, help="recovery noise (m) on executed actions, away from contact")
     c.add_argument("--keep-failures", action="store_true", help="also keep failed attempts, under DIR/failures")
     c.add_argument("--image-size", type=int, default=128)
@@ -362,7 +370,7 @@ def build_parser() -> argparse.ArgumentParser:
     dg.add_argument("--beta", type=float, default=0.0, help="share of steps the expert executes instead of the policy (beta-mixing)")
     dg.add_argument("--detector", default="miniowl", help=f"the policy's mask source: {_mask_sources()}")
     dg.add_argument("--workers", type=int, default=1)
-    dg.add_argument("--seed", type=int, default=500_000, help="rollout seeds (keep them apart from the demonstrations')")
+    dg.add_argument("--seed", type=non_negative_int, default=500_000, help="rollout seeds (keep them apart from the demonstrations')")
     dg.set_defaults(fn=_dagger)
 
     d = sub.add_parser("dataset", help="inspect a dataset: stats, show, check")
@@ -401,7 +409,7 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--workers", type=int, default=1)
     ev.add_argument("--detector", default="miniowl", help=f"mask source: {_mask_sources()}, or a miniowl weights folder")
     ev.add_argument("--variant", default="default", help=f"robustness variant: {_variants()}")
-    ev.add_argument("--seed", type=int, default=2_000_000, help="first evaluation seed (collection seeds start at 0)")
+    ev.add_argument("--seed", type=non_negative_int, default=2_000_000, help="first evaluation seed (collection seeds start at 0)")
     ev.add_argument("--videos", type=int, default=1, help="videos of successes and of failures per cell and worker")
     ev.add_argument("--out", default="results/eval", metavar="DIR")
     ev.add_argument("--no-resume", action="store_true", help="start over instead of continuing an interrupted run in --out")
@@ -420,7 +428,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     dt = sub.add_parser("detect", help="detect described objects in an image; draw boxes and mask dots")
     dt.add_argument("image")
-    dt.add_argument("descriptions", nargs="+", help='e.g. "red soda can" "blue plastic bowl"')
+    dt.add_argument("descriptions", nargs="+", type=non_empty("red soda can"), help='e.g. "red soda can" "blue plastic bowl"')
     dt.add_argument("--detector", default="miniowl", help=f"backend: {_detectors()}")
     dt.add_argument("--weights", help="weights folder (miniowl) or model id/folder (owlvit, owlv2)")
     dt.add_argument("--out", help="PNG to write (default detections.png)")

@@ -118,6 +118,16 @@ def code_version() -> str:
     return openmoo.__version__
 
 
+def _weights(ref: str) -> str | None:
+    """Content hash of the policy's weights: an evaluation resumes only with the same weights."""
+    if ref == "expert":
+        return None
+    from openmoo.checkpoint import weights_digest
+    from openmoo.policy import WEIGHTS, shipped_policies
+
+    return weights_digest(WEIGHTS / ref if ref in shipped_policies() else ref)
+
+
 def describe_policy(ref: str) -> dict:
     if ref == "expert":
         return {"policy": "expert", "kind": "scripted expert (privileged state)", "dataset": None, "trained_with_detector": None}
@@ -159,7 +169,7 @@ def evaluate(
     from openmoo.sim.variants import get_variant
 
     get_variant(variant)
-    settings = {"policy": policy, "detector": detector, "variant": variant, "seed": seed}
+    settings = {"policy": policy, "weights": _weights(policy), "detector": detector, "variant": variant, "seed": seed}
     records: list[dict] = []
     log = None
     if out is not None:
@@ -167,9 +177,14 @@ def evaluate(
         out.mkdir(parents=True, exist_ok=True)
         settings_path = out / "eval.json"
         if settings_path.exists() and resume:
-            old = json.loads(settings_path.read_text())
+            try:
+                old = json.loads(settings_path.read_text())
+            except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
+                raise ValueError(f"{settings_path}: unreadable ({e}); use another --out, or --no-resume to start over") from None
             if old != settings:
-                raise ValueError(f"{out} holds an evaluation with other settings ({old}); use another --out or --no-resume")
+                diff = ", ".join(f"{k} {old.get(k)!r} now {v!r}" for k, v in settings.items() if old.get(k) != v)
+                raise ValueError(f"{out} holds an evaluation made with other settings ({diff}): its episodes cannot be mixed "
+                                 "with these; use another --out, or --no-resume to start over")
         elif (out / "episodes.jsonl").exists():
             (out / "episodes.jsonl").unlink()
         settings_path.write_text(json.dumps(settings, indent=1))

@@ -51,8 +51,21 @@ class InstructionError(ValueError):
     pass
 
 
+def _templates() -> str:
+    return "\n".join(f"  {t:22s} e.g. {EXAMPLES[s]!r}" for s, t in TEMPLATES.items())
+
+
+def _check_objects(skill: str, objects: tuple[str, ...], text: str) -> None:
+    """Two-object skills need two different objects: 'move X near X' would build X twice."""
+    if len(objects) == 2 and objects[0] == objects[1]:
+        raise InstructionError(f"instruction {text!r} names {objects[0]!r} twice: the two objects of {skill} must differ, "
+                               f"e.g. {EXAMPLES[skill]!r}")
+
+
 def parse(text: str) -> Instruction:
     """Split an instruction into its template and object descriptions."""
+    if not isinstance(text, str) or not text.strip():
+        raise InstructionError(f"empty instruction {text!r}; write one of the templates:\n{_templates()}")
     norm = " ".join(text.strip().lower().split())
     norm = re.sub(r"^(pick up|pick)\b", "pick", norm)
     norm = re.sub(r"\b(the|a|an) ", "", norm) if norm else norm
@@ -60,9 +73,9 @@ def parse(text: str) -> Instruction:
         m = pat.match(norm)
         if m:
             objs = tuple(g.strip() for g in (m.groupdict().get("a"), m.groupdict().get("b")) if g)
+            _check_objects(skill, objs, text)
             return Instruction(skill, TEMPLATES[skill], objs)
-    choices = "\n".join(f"  {t:22s} e.g. {EXAMPLES[s]!r}" for s, t in TEMPLATES.items())
-    raise InstructionError(f"instruction {text!r} matches none of the templates:\n{choices}")
+    raise InstructionError(f"instruction {text!r} matches none of the templates:\n{_templates()}")
 
 
 def make(skill: str, *objects: str) -> Instruction:
@@ -71,6 +84,9 @@ def make(skill: str, *objects: str) -> Instruction:
     n = TEMPLATES[skill].count("{")
     if len(objects) != n:
         raise InstructionError(f"{skill} takes {n} object(s), got {len(objects)}")
+    if not all(isinstance(o, str) and o.strip() for o in objects):
+        raise InstructionError(f"{skill}: every object must be a non-empty description, got {objects!r}")
+    _check_objects(skill, tuple(objects), TEMPLATES[skill].format(*objects))
     return Instruction(skill, TEMPLATES[skill], tuple(objects))
 
 

@@ -14,11 +14,12 @@ which reads privileged state and needs no detector).
 
 from __future__ import annotations
 
+import numbers
 from pathlib import Path
 
 from openmoo.catalog import load_catalog
 from openmoo.episode import EpisodeVideo, make_agent, run_episode
-from openmoo.instruction import parse
+from openmoo.instruction import InstructionError, parse
 from openmoo.sim.env import TabletopEnv
 from openmoo.video import save_png
 
@@ -38,9 +39,20 @@ def run_instruction(
     video_size: int = 320,
     catalog_files: tuple[str, ...] = (),
 ) -> dict:
+    if not isinstance(seed, numbers.Integral) or seed < 0:  # gymnasium raises its own, non-ValueError, error
+        raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
     ins = parse(text)
     catalog = load_catalog(catalog_files)
     specs = [catalog.get(name) for name in ins.objects]
+    if len(specs) == 2 and specs[0].id == specs[1].id:  # e.g. "move red soda can near red_soda_can": one object twice
+        raise InstructionError(f"instruction {text!r}: {ins.objects[0]!r} and {ins.objects[1]!r} are the same object "
+                               f"({specs[0].id}); the two objects of {ins.skill} must differ")
+    in_scene = {s.id for s in specs}
+    for name in distractors or ():
+        o = catalog.get(name)
+        if o.id in in_scene:
+            raise ValueError(f"distractor (--scene-objects) {name!r} is {o.id}, already in the scene; a scene holds each object once")
+        in_scene.add(o.id)
     agent = make_agent(policy, detector)
     env = TabletopEnv(skill=ins.skill, split=_split_of(specs[0]), variant=variant, catalog=catalog, image_size=agent.image_size)
     options = {"objects": [s.id for s in specs]}

@@ -18,6 +18,8 @@ import argparse
 import csv
 import math
 import os
+import pickle
+import shutil
 import sys
 import time
 from pathlib import Path
@@ -25,9 +27,10 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from openmoo.argtypes import non_negative_int, positive_int
 from openmoo.data.dataset import Dataset
 from openmoo.policy import POLICY_CLASSES, PRESETS, load_policy, make_policy, preset, save_policy, train_seconds
-from openmoo.windows import METRICS, ValidationSet, WindowSource, dataset_langs, dataset_masks
+from openmoo.windows import METRICS, ValidationSet, WindowSource, dataset_langs, dataset_masks, episode_labels
 
 
 # ------------------------------------------------------------------------------ the loop
@@ -54,15 +57,13 @@ def train(args: argparse.Namespace) -> Path:
     out = Path(args.out)
     device = "cuda" if torch.cuda.is_available() and not args.cpu else "cpu"
 
-    if args.resume and (out / "config.json").exists():
-        policy = load_policy(out, device).train()
-    else:
-        policy = make_policy(preset(args.preset, args.policy, history=args.history, gripper_token=args.gripper_token)).to(device)
+    policy, step, optimizer_state = _start(args, out, device)
     cfg = policy.config
     datasets = [Dataset(d) for d in args.data]
     for d in datasets:
         if len(d) == 0:
             raise ValueError(f"{d.root} has no episodes")
+        episode_labels(d)  # reads and checks every label array now (a bad one is named), not in a loader worker
     if args.data_share and len(args.data_share) != len(datasets):
         raise ValueError(f"--data-share needs one share per --data folder ({len(datasets)}), got {len(args.data_share)}")
     masks = [m for d in datasets for m in dataset_masks(d, policy, args.detector)]
@@ -82,12 +83,8 @@ def train(args: argparse.Namespace) -> Path:
     if world > 1:
         model = torch.nn.parallel.DistributedDataParallel(policy)
     opt = torch.optim.AdamW(policy.parameters(), lr=args.lr, weight_decay=0.01)
-    step = 0
-    state_path = out / "train_state.pt"
-    if args.resume and state_path.exists():
-        st = torch.load(state_path, weights_only=False)
-        opt.load_state_dict(st["optimizer"])
-        step = st["step"]
+    if optimizer_state is not None:
+        opt.load_state_dict(optimizer_state)
 
     if rank == 0:
         for d in datasets:
@@ -119,6 +116,10 @@ def train(args: argparse.Namespace) -> Path:
             batch.pop("mask")
         with torch.autocast(device_type=device, dtype=torch.bfloat16, enabled=args.bf16):
             res = model(batch, label_sigma=args.label_sigma)
+        if not torch.isfinite(res["loss"]):
+            raise TrainingError(f"step {step + 1}: the loss is {res['loss'].item()} (not finite); nothing was saved after step "
+                                f"{step - step % args.save_every}. Check the labels with `moo dataset check` on {', '.join(args.data)}, "
+                                f"or lower --lr (now {args.lr})")
         opt.zero_grad(set_to_none=True)
         res["loss"].backward()
         torch.nn.utils.clip_grad_norm_(policy.parameters(), 1.0)
@@ -165,7 +166,7 @@ TRAIN_COLUMNS = ["step", "loss", "action_loss", "terminate_loss", "token_accurac
 
 
 def val_columns(val: ValidationSet) -> list[str]:
-    skills = sorted(set(val.skills[i] for i, _ in val.pairs))
+    skills = sorted({val.skills[i] for i, _ in val.pairs})
     return [f"val_{k}" for k in METRICS] + [f"val_{s}/{k}" for s in skills for k in METRICS]
 
 
@@ -218,11 +219,80 @@ def _prior_seconds(policy) -> float:
     return train_seconds(getattr(policy, "meta", {}))  # meta is set when the policy was loaded from a checkpoint (--resume)
 
 
+class TrainingError(RuntimeError):
+    pass
+
+
+STATE = "train_state.pt"
+# the flags that define the model; on --resume they must agree with the checkpoint (or be left out)
+MODEL_FLAGS = {"policy": "moo", "preset": "moo-cpu", "history": 6, "gripper_token": False}
+
+
+def _start(args, out: Path, device: str):
+    """The policy, the step and the optimiser state to start from: a fresh model, or with
+    ``--resume`` the run's last checkpoint (the model flags checked against it)."""
+    from openmoo.checkpoint import CONFIG, finish, member
+
+    exists = (out / CONFIG).exists() or (out / STATE).exists() or (out / "checkpoint.commit").exists()
+    if exists and not args.resume and not args.overwrite:
+        raise TrainingError(f"{out} already holds a training run: add --resume to continue it, --overwrite to start it over, "
+                            "or choose another --out")
+    if not (args.resume and exists):
+        if args.overwrite and exists:
+            finish(out)
+            for name in (CONFIG, "model.safetensors", STATE, "metrics.csv", "learning.png"):
+                (out / name).unlink(missing_ok=True)
+            shutil.rmtree(out / "checkpoints", ignore_errors=True)
+        for flag, default in MODEL_FLAGS.items():
+            if getattr(args, flag) is None:
+                setattr(args, flag, default)
+        policy = make_policy(preset(args.preset, args.policy, history=args.history, gripper_token=args.gripper_token)).to(device)
+        return policy, 0, None
+    finish(out)  # a save killed after it committed is completed, one killed before is discarded
+    policy = load_policy(out, device).train()
+    _check_flags(args, policy, out)
+    if not member(out, STATE).exists():
+        raise TrainingError(f"{out / STATE} is missing: the run's weights are there but not its optimiser state, so it cannot "
+                            "continue exactly; start a new run from it with another --out, or --overwrite")
+    try:
+        st = torch.load(out / STATE, weights_only=False)
+        step = int(st["step"])
+    except (OSError, RuntimeError, EOFError, KeyError, TypeError, ValueError, pickle.UnpicklingError) as e:
+        raise TrainingError(f"{out / STATE}: unreadable optimiser state ({type(e).__name__}: {e}); resume from a copy under "
+                            f"{out / 'checkpoints'} or start over with --overwrite") from None
+    if step != policy.meta.get("steps"):
+        raise TrainingError(f"{out}: {STATE} is at step {step} but {CONFIG} at step {policy.meta.get('steps')} (files from "
+                            "different saves); resume from a copy under checkpoints/ or start over with --overwrite")
+    return policy, step, st["optimizer"]
+
+
+def _check_flags(args, policy, out: Path) -> None:
+    """--resume with a model flag that contradicts the checkpoint is refused (it would be ignored)."""
+    cfg = policy.config
+    given = {f: getattr(args, f) for f in MODEL_FLAGS if getattr(args, f) is not None}
+    wrong = []
+    if given.get("policy", cfg.kind) != cfg.kind:
+        wrong.append(f"--policy {given['policy']} (the run is {cfg.kind})")
+    if given.get("history", cfg.history) != cfg.history:
+        wrong.append(f"--history {given['history']} (the run has {cfg.history})")
+    if given.get("gripper_token") and not cfg.gripper_token:
+        wrong.append("--gripper-token (the run has none)")
+    if "preset" in given and preset(given["preset"], cfg.kind, history=cfg.history, gripper_token=cfg.gripper_token).to_dict() != cfg.to_dict():
+        wrong.append(f"--preset {given['preset']} (the run's architecture differs from it)")
+    trained_with = policy.meta.get("detector")
+    if policy.uses_mask and trained_with and args.detector != trained_with:
+        wrong.append(f"--detector {args.detector} (the run trained with {trained_with})")
+    if wrong:
+        raise TrainingError(f"{out}: --resume continues the run as it was made, but " + "; ".join(wrong)
+                            + ". Leave these flags out, or start a new run with another --out")
+    for flag in MODEL_FLAGS:
+        setattr(args, flag, {"policy": cfg.kind, "history": cfg.history, "gripper_token": cfg.gripper_token}.get(flag, getattr(args, flag)))
+
+
 def _save(policy, opt, step: int, out: Path, args, datasets: list[Dataset], seconds: float) -> None:
-    save_policy(policy, out, _meta(policy, step, args, datasets, seconds))
-    tmp = out / "train_state.tmp"
-    torch.save({"optimizer": opt.state_dict(), "step": step}, tmp)
-    os.replace(tmp, out / "train_state.pt")
+    """Weights, config and optimiser state as one unit: a kill leaves the previous save or this one."""
+    state = {"optimizer": opt.state_dict(), "step": step}
+    save_policy(policy, out, _meta(policy, step, args, datasets, seconds), more={STATE: lambda path: torch.save(state, path)})
 
 
 def _command_line() -> str:
@@ -242,10 +312,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--data", required=True, nargs="+", metavar="DIR", help="one or more datasets (e.g. demonstrations and DAgger rounds)")
     p.add_argument("--data-share", type=float, nargs="+", metavar="W",
                    help="share of training windows drawn from each --data folder (default: in proportion to its steps)")
-    p.add_argument("--policy", default="moo", choices=list(POLICY_CLASSES))
-    p.add_argument("--preset", default="moo-cpu", help=f"size preset: {', '.join(PRESETS)}")
-    p.add_argument("--history", type=int, default=6, help="frames per window (the expert needs only the current one)")
-    p.add_argument("--gripper-token", action="store_true", help="add a token with the gripper projected into the image (PolicyConfig.gripper_token)")
+    p.add_argument("--policy", choices=list(POLICY_CLASSES), help="policy kind (default moo)")
+    p.add_argument("--preset", help=f"size preset (default moo-cpu): {', '.join(PRESETS)}")
+    p.add_argument("--history", type=positive_int, help="frames per window (default 6; the expert needs only the current one)")
+    p.add_argument("--gripper-token", action="store_true", default=None,
+                   help="add a token with the gripper projected into the image (PolicyConfig.gripper_token)")
     p.add_argument("--detector", default="miniowl",
                    help="masks from this detector on each first frame: a backend of `moo detect`, oracle (ground truth), "
                         "none (all-zero masks, the no-grounding control), or a miniowl weights folder")
@@ -257,9 +328,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--bf16", action="store_true", help="bfloat16 autocast")
     p.add_argument("--threads", type=int, default=0, help="torch intra-op threads (0: torch's default)")
     p.add_argument("--loader-workers", type=int, default=1)
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=non_negative_int, default=0)
     p.add_argument("--out", required=True, metavar="DIR")
-    p.add_argument("--resume", action="store_true")
+    p.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint (state, schedule, data order)")
+    p.add_argument("--overwrite", action="store_true",
+                   help="start over in an --out that already holds a run (its checkpoint, metrics and kept checkpoints are deleted)")
     p.add_argument("--cpu", action="store_true", help="train on the CPU even if a GPU is present")
     p.add_argument("--log-every", type=int, default=10)
     p.add_argument("--save-every", type=int, default=500)

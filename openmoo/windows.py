@@ -34,7 +34,10 @@ METRICS = ("trans_cm", "trans_rel", "rot_deg", "grip_acc", "term_acc", "term_rec
 
 # ------------------------------------------------------------------------------ masks
 def episode_masks(ds: Dataset, detector: str, size: int) -> list[np.ndarray | None]:
-    """One mask per episode from the detector on frame 0, cached on disk; None when not found."""
+    """One mask per episode from the detector on frame 0, cached on disk; None when not found.
+
+    A cached entry is used only if it was made from this very file (its ``episode`` key is the
+    episode file's content fingerprint) with these queries; otherwise the detector runs again."""
     from openmoo.detect import detector_tag, first_frame_boxes
 
     cache_dir = ds.root / "detections" / detector_tag(detector)
@@ -42,13 +45,13 @@ def episode_masks(ds: Dataset, detector: str, size: int) -> list[np.ndarray | No
     out = []
     for i, path in enumerate(ds.paths):
         f = cache_dir / f"{path.stem}.json"
-        if f.exists():
-            rec = json.loads(f.read_text())
-        else:
-            ep = ds.episode(i)
+        ep = ds.episode(i)
+        rec = _cached(f)
+        if rec is None or rec.get("episode") != ep.fingerprint or rec.get("queries") != ep.meta["target_names"]:
             rgb0 = ep.rgb(0)
             boxes = first_frame_boxes(detector, rgb0, ep.meta["target_names"], seg=ep.seg0() if detector == "oracle" else None)
-            rec = {"detector": detector_tag(detector), "queries": ep.meta["target_names"], "boxes": boxes, "image_size": int(rgb0.shape[0])}
+            rec = {"detector": detector_tag(detector), "episode": ep.fingerprint, "queries": ep.meta["target_names"], "boxes": boxes,
+                   "image_size": int(rgb0.shape[0])}
             tmp = f.with_suffix(f".tmp{os.getpid()}")  # DDP ranks may write the same entry: each its own tmp
             tmp.write_text(json.dumps(rec))
             os.replace(tmp, f)
@@ -57,6 +60,14 @@ def episode_masks(ds: Dataset, detector: str, size: int) -> list[np.ndarray | No
         except ObjectNotFound:
             out.append(None)
     return out
+
+
+def _cached(f: Path) -> dict | None:
+    try:
+        rec = json.loads(f.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+        return None  # absent or damaged: detect again
+    return rec if isinstance(rec, dict) and {"boxes", "image_size"} <= rec.keys() else None
 
 
 def dataset_masks(ds: Dataset, policy, detector: str) -> list[np.ndarray | None]:

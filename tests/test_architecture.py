@@ -15,6 +15,7 @@ ROOT = Path(openmoo.__file__).parent
 # package (a top-level module or subpackage of openmoo) -> the openmoo packages it may import
 ALLOWED = {
     "action": set(),
+    "argtypes": set(),
     "camera": set(),
     "instruction": set(),
     "mask": set(),
@@ -25,13 +26,13 @@ ALLOWED = {
     "sim": {"action", "camera", "instruction", "catalog"},
     "policy": {"action", "camera", "instruction", "mask", "text", "checkpoint"},
     "detect": {"instruction", "text", "checkpoint", "mask"},
-    "detect.training": {"detect", "instruction", "text", "checkpoint", "mask", "catalog", "sim"},
+    "detect.training": {"argtypes", "detect", "instruction", "text", "checkpoint", "mask", "catalog", "sim"},
     "episode": {"action", "instruction", "mask", "video", "sim", "detect", "policy"},
     "data": {"action", "instruction", "catalog", "sim", "episode"},
     "windows": {"data", "instruction", "mask", "detect", "policy", "text"},
     "reports": set(),
-    "train": {"data", "policy", "windows", "reports", "instruction", "text"},
-    "evaluate": {"catalog", "episode", "reports", "sim", "policy"},
+    "train": {"argtypes", "checkpoint", "data", "policy", "windows", "reports", "instruction", "text"},
+    "evaluate": {"catalog", "checkpoint", "episode", "reports", "sim", "policy"},
     "run": {"catalog", "episode", "instruction", "sim", "video"},
     "bench_expert": {"episode", "sim"},
     "cli": None,  # the command line may compose anything

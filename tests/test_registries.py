@@ -24,7 +24,7 @@ def test_skill_contract(name):
     skill = SKILLS[name]
     assert skill.name == name and skill.template == TEMPLATES[name]
     assert len(skill.roles) == skill.template.count("{") and skill.max_steps > 0
-    assert make(name, *["x"] * len(skill.roles)).skill == name
+    assert make(name, *[f"x{i}" for i in range(len(skill.roles))]).skill == name
 
 
 def test_skill_names_are_one_list():

@@ -2,7 +2,9 @@
 the training/evaluation splits (the paper's Table 1).
 
 The catalog is data: ``objects.yaml`` in this package (read it: one line per object), plus any
-user catalog files, which add categories and objects in the same format::
+user catalog files, which add categories and objects in the same format. Every file is checked
+against one schema (``schema.py``) before any object is built; a bad file raises CatalogError
+naming the file, the entry, the field and what was expected::
 
     from openmoo.catalog import load_catalog
     cat = load_catalog(extra=["my_objects.yaml"])
@@ -24,22 +26,23 @@ from __future__ import annotations
 
 import difflib
 import functools
+import math
+import os
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 
 import yaml
 
-from openmoo.catalog.shapes import BUILDERS, COLORS, Shape, build_shape
-from openmoo.instruction import TEMPLATES
+from openmoo.catalog.schema import BASE_SPLITS, CATALOG_FORMAT, ROLES, SIZES, SKILLS, CatalogError, check_document
+from openmoo.catalog.shapes import COLORS, Shape, build_shape
 
-CATALOG_FORMAT = 1
-SKILLS = tuple(TEMPLATES)  # the skill names are the instruction templates' (openmoo.instruction)
-ROLES = ("target", "reference", "container")
-BASE_SPLITS = ("core", "diverse", "unseen_object", "unseen_category", "open_world")
+__all__ = ["BASE_SPLITS", "CATALOG_FORMAT", "EVAL_SPLITS", "ROLES", "SIZES", "SKILLS", "SPLITS", "Catalog", "CatalogError",
+           "ObjectSpec", "check_choice", "load_catalog"]
+
 SPLITS = ("train", "core", "diverse", "seen", "unseen_object", "unseen_category", "open_world")
 EVAL_SPLITS = ("seen", "unseen_object", "unseen_category")
-SIZES = ("small", "medium", "large")
+PACKAGE_FILE = "openmoo/catalog/objects.yaml"
 
 
 @dataclass(frozen=True)
@@ -95,10 +98,6 @@ class ObjectSpec:
             "physics": {"mass_kg": self.mass, "friction": self.friction},
             "source": self.source,
         }
-
-
-class CatalogError(ValueError):
-    pass
 
 
 class Catalog:
@@ -159,80 +158,121 @@ def check_choice(kind: str, value: str, choices) -> None:
         raise CatalogError(f"unknown {kind} {value!r}; valid {kind}s: {', '.join(choices)}")
 
 
-def _parse_file(text: str, source: str) -> tuple[dict, list[ObjectSpec]]:
-    doc = yaml.safe_load(text) or {}
-    if doc.get("format") != CATALOG_FORMAT:
-        raise CatalogError(f"{source}: catalog format {doc.get('format')!r}, expected {CATALOG_FORMAT}")
+class _StrictLoader(yaml.SafeLoader):
+    """PyYAML's safe loader, except that a key given twice in one mapping is an error (PyYAML keeps
+    the last one and drops the first without a word)."""
+
+    def construct_mapping(self, node, deep=False):
+        seen = set()
+        for key_node, _ in node.value:
+            if isinstance(key_node, yaml.ScalarNode) and key_node.tag != "tag:yaml.org,2002:merge":
+                if (key_node.tag, key_node.value) in seen:
+                    raise yaml.constructor.ConstructorError(None, None, f"key {key_node.value!r} given twice", key_node.start_mark)
+                seen.add((key_node.tag, key_node.value))
+        return super().construct_mapping(node, deep)
+
+
+def _read_yaml(text: str, source: str):
+    try:
+        return yaml.load(text, Loader=_StrictLoader)
+    except yaml.MarkedYAMLError as e:
+        at = f", line {e.problem_mark.line + 1}, column {e.problem_mark.column + 1}" if e.problem_mark else ""
+        context = f" ({e.context} that starts at line {e.context_mark.line + 1}, column {e.context_mark.column + 1})" if e.context_mark else ""
+        raise CatalogError(f"{source}{at}: not valid YAML: {e.problem}{context}") from None
+    except (yaml.YAMLError, ValueError, RecursionError) as e:  # e.g. '!!int abc', a date like 2024-13-01, deep nesting
+        raise CatalogError(f"{source}: not valid YAML: {e}") from None
+
+
+def _parse_file(text: str, source: str, package_categories: dict, taken: dict) -> tuple[dict, list[ObjectSpec]]:
+    """Check the whole file against the schema (openmoo/catalog/schema.py), then build its objects."""
+    doc = _read_yaml(text, source)
+    check_document(doc, source, package_categories, taken)
     scales = {"small": 0.85, "medium": 1.0, "large": 1.15} | (doc.get("size_scale") or {})
     cats = doc.get("categories") or {}
     objs = []
     for i, raw in enumerate(doc.get("objects") or []):
-        where = f"{source}: object #{i} ({raw.get('id', '?')})"
-        missing = [k for k in ("id", "name", "category", "split", "descriptions") if k not in raw]
-        if missing:
-            raise CatalogError(f"{where}: missing fields {missing}")
-        cat = cats.get(raw["category"]) or _DEFAULT_CATEGORIES.get(raw["category"])
-        if cat is None:
-            raise CatalogError(f"{where}: unknown category {raw['category']!r}")
-        check_choice("split", raw["split"], BASE_SPLITS)
+        cat = cats.get(raw["category"], package_categories.get(raw["category"]))
         size = raw.get("size", "medium")
-        check_choice("size", size, SIZES)
-        if len(raw["descriptions"]) < 3:
-            raise CatalogError(f"{where}: needs a prompt and at least 2 paraphrases in 'descriptions'")
-        builder = raw.get("builder", cat["builder"])
-        if builder not in BUILDERS:
-            raise CatalogError(f"{where}: unknown builder {builder!r}")
-        params = dict(cat.get("params") or {}) | dict(raw.get("look") or {}) | dict(raw.get("params") or {})
-        for k, v in params.items():
-            if isinstance(v, str) and k not in ("end", "grasp_along") and v not in COLORS:
-                raise CatalogError(f"{where}: unknown colour {v!r} for {k!r}")
-        skills = {s: tuple(r) for s, r in (raw.get("skills") or cat.get("skills") or {}).items()}
-        for s, roles in skills.items():
-            check_choice("skill", s, SKILLS)
-            for r in roles:
-                check_choice("role", r, ROLES)
-        objs.append(
-            ObjectSpec(
-                id=raw["id"],
-                name=raw["name"],
-                category=raw["category"],
-                color=raw.get("color", ""),
-                size=size,
-                shape_word=cat.get("shape", ""),
-                split=raw["split"],
-                eval_seen=bool(raw.get("eval_seen", False)),
-                descriptions=tuple(raw["descriptions"]),
-                builder=builder,
-                params=params,
-                mass=float(raw.get("mass", cat.get("mass", 0.1))),
-                friction=float(raw.get("friction", cat.get("friction", 1.5))),
-                skills=skills,
-                scale=float(scales[size]),
-                source=source,
-            )
+        spec = ObjectSpec(
+            id=raw["id"],
+            name=raw["name"],
+            category=raw["category"],
+            color=raw.get("color", ""),
+            size=size,
+            shape_word=cat.get("shape", ""),
+            split=raw["split"],
+            eval_seen=raw.get("eval_seen", False),
+            descriptions=tuple(raw["descriptions"]),
+            builder=raw.get("builder", cat["builder"]),
+            params=dict(cat.get("params") or {}) | dict(raw.get("look") or {}) | dict(raw.get("params") or {}),
+            mass=float(raw.get("mass", cat.get("mass", 0.1))),
+            friction=float(raw.get("friction", cat.get("friction", 1.5))),
+            skills={s: tuple(r) for s, r in (raw.get("skills") or cat.get("skills") or {}).items()},
+            scale=float(scales[size]),
+            source=source,
         )
+        _check_shape(spec, f"{source}: object #{i} ({spec.id})")
+        objs.append(spec)
     return cats, objs
 
 
-_DEFAULT_CATEGORIES: dict = {}
+def _check_shape(spec: ObjectSpec, where: str) -> None:
+    """Build the object's shape once: what the schema cannot see (a user builder's own checks, or
+    parameters that are each fine but together give a part of size <= 0) fails here, not mid-episode."""
+    try:
+        shape = spec.shape  # cached on the spec, so the scene builder does not build it again
+    except Exception as e:  # whatever the builder raises, the user needs the entry that caused it
+        raise CatalogError(f"{where}: builder {spec.builder!r} failed with parameters {spec.params}: {e}") from e
+    for g in shape.geoms:
+        if not all(math.isfinite(s) and s > 0 for s in g.size) or not (isinstance(g.color, str) and g.color in COLORS):
+            raise CatalogError(f"{where}: builder {spec.builder!r} with parameters {spec.params} gives a {g.type} of size "
+                               f"{tuple(round(s, 4) for s in g.size)} coloured {g.color!r}; sizes must be positive and "
+                               "colours named: check the parameters")
+
+
+@functools.lru_cache(maxsize=1)
+def _package() -> tuple[dict, tuple[ObjectSpec, ...]]:
+    text = resources.files("openmoo.catalog").joinpath("objects.yaml").read_text()
+    cats, objs = _parse_file(text, PACKAGE_FILE, {}, {})
+    return cats, tuple(objs)
+
+
+def _read_file(path: str) -> str:
+    p = Path(path)
+    if not p.is_file():
+        raise CatalogError(f"catalog file not found: {path}" if not p.exists() else f"{path}: not a file (a catalog file is YAML)")
+    try:
+        return p.read_text(encoding="utf-8")
+    except UnicodeDecodeError:
+        raise CatalogError(f"{path}: not a UTF-8 text file (a catalog file is YAML)") from None
 
 
 @functools.lru_cache(maxsize=8)
-def _load(extra: tuple[str, ...]) -> Catalog:
-    text = resources.files("openmoo.catalog").joinpath("objects.yaml").read_text()
-    cats, objs = _parse_file(text, "openmoo/catalog/objects.yaml")
-    _DEFAULT_CATEGORIES.update(cats)
+def _load(extra: tuple[tuple[str, int], ...]) -> Catalog:
+    package_categories, objs = _package()
+    objs = list(objs)
+    taken = {}  # id or name -> (object id, file): a user object may not take a name that picks another
+    for o in objs:
+        taken[o.id] = taken[o.name] = (o.id, o.source)
     names = ["openmoo-default"]
-    for path in extra:
-        p = Path(path)
-        if not p.exists():
-            raise CatalogError(f"catalog file not found: {path}")
-        _, more = _parse_file(p.read_text(), str(p))
+    for path, _ in extra:
+        _, more = _parse_file(_read_file(path), path, package_categories, taken)
         objs += more
-        names.append(p.stem)
+        names.append(Path(path).stem)
     return Catalog(objs, name="+".join(names))
 
 
+def _modified(path: str) -> int:
+    try:
+        return os.stat(path).st_mtime_ns
+    except OSError:
+        return -1
+
+
 def load_catalog(extra: list[str] | tuple[str, ...] = ()) -> Catalog:
-    """The package catalog plus any user catalog files (same format; may reuse package categories)."""
-    return _load(tuple(str(e) for e in extra))
+    """The package catalog plus any user catalog files (same format; may use package categories).
+
+    Every file is checked against the schema in ``openmoo/catalog/schema.py`` first: a bad file
+    raises CatalogError naming the file, the entry, the field and what was expected. A file edited
+    since the last call is read again."""
+    return _load(tuple((str(e), _modified(str(e))) for e in extra))

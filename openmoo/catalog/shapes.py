@@ -17,8 +17,8 @@ and gives its parameters. Users add a builder with :func:`register_builder`.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable
 
 import numpy as np
 

@@ -9,6 +9,7 @@
 from __future__ import annotations
 
 import collections
+import hashlib
 import json
 import os
 from functools import cached_property
@@ -16,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from openmoo.data.format import EPISODE_DIR, FORMAT_VERSION, DatasetError, EpisodeFile
+from openmoo.data.format import EPISODE_DIR, EPISODE_NAME, FORMAT_VERSION, DatasetError, EpisodeFile
 
 
 def window_indices(t: int, history: int) -> tuple[np.ndarray, np.ndarray]:
@@ -38,13 +39,28 @@ class Dataset:
         v = self.header.get("format_version")
         if v != FORMAT_VERSION:
             raise DatasetError(f"{header}: dataset format version {v}, this openmoo reads {FORMAT_VERSION}")
-        paths = sorted((self.root / EPISODE_DIR).glob("*.zip"))
-        if include_failures:
-            paths += sorted((self.root / "failures" / EPISODE_DIR).glob("*.zip"))
+        folders = [self.root / EPISODE_DIR] + ([self.root / "failures" / EPISODE_DIR] if include_failures else [])
+        paths = []
+        for folder in folders:
+            found = sorted(folder.glob("*.zip"))
+            stray = [p for p in found if not EPISODE_NAME.match(p.name)]
+            if stray:
+                raise DatasetError(f"{stray[0]}: not an episode slot name (000000.zip ...); {len(stray)} such file(s) in {folder}. "
+                                   "Move them out of the dataset (a copy would train twice on the same episode)")
+            paths += found
         self.paths = paths
         self._files: dict[int, EpisodeFile] = {}
+        seen: dict[str, Path] = {}
         for i in range(len(paths)):  # opening checks each file's directory, version and members
-            self.episode(i)
+            key = self.episode(i).fingerprint
+            if key in seen:
+                raise DatasetError(f"{paths[i]}: the same episode as {seen[key]} (identical contents); delete one of them")
+            seen[key] = paths[i]
+
+    @property
+    def content_key(self) -> str:
+        """A short hash of every episode file's contents, in order (keys the decoded frame store)."""
+        return hashlib.sha1("".join(self.episode(i).fingerprint for i in range(len(self))).encode()).hexdigest()[:12]
 
     def __len__(self) -> int:
         return len(self.paths)
@@ -82,14 +98,16 @@ class Dataset:
 
     def frame_store(self, progress: bool = True) -> tuple[np.ndarray, np.ndarray]:
         """Every episode's RGB frames decoded once into one uint8 array, memory-mapped from
-        ``DIR/cache/frames-<episodes>-<steps>.npy`` (built on first use, atomically; processes
-        training on the same dataset share it through the page cache).
+        ``DIR/cache/frames-<episodes>-<steps>-<content key>.npy`` (built on first use, atomically;
+        processes training on the same dataset share it through the page cache). The key hashes
+        every episode file's member CRCs, so a changed, swapped or replaced episode rebuilds it (and
+        stores built for other contents are removed).
 
         Returns (frames (total_steps, H, W, 3), offsets (episodes + 1,)): episode i's frame t is
         ``frames[offsets[i] + t]``."""
         lengths = np.array([self.episode(i).steps for i in range(len(self))], dtype=np.int64)
         offsets = np.concatenate([[0], np.cumsum(lengths)])
-        path = self.root / "cache" / f"frames-{len(self)}-{int(offsets[-1])}.npy"
+        path = self.root / "cache" / f"frames-{len(self)}-{int(offsets[-1])}-{self.content_key}.npy"
         if not path.exists():
             from tqdm import tqdm
 
@@ -104,6 +122,9 @@ class Dataset:
             out.flush()
             del out
             os.replace(tmp, path)
+            for stale in path.parent.glob("frames-*.npy"):  # built from other contents: never read again
+                if stale != path:
+                    stale.unlink()
         return np.load(path, mmap_mode="r"), offsets
 
     def stats(self) -> dict:
@@ -140,13 +161,21 @@ def check(root: str | Path) -> list[str]:
             problems.append(f"{root / 'dataset.json'}: format version {header.get('format_version')}, expected {FORMAT_VERSION}")
     except (OSError, json.JSONDecodeError) as e:
         problems.append(f"{root / 'dataset.json'}: {e}")
+    seen: dict[str, Path] = {}
     for p in sorted((root / EPISODE_DIR).glob("*.zip")):
+        if not EPISODE_NAME.match(p.name):
+            problems.append(f"{p}: not an episode slot name (000000.zip ...): move it out of the dataset")
+            continue
         try:
             ep = EpisodeFile(p)
             ep.verify()
             ep.close()
         except DatasetError as e:
             problems.append(str(e))
+            continue
+        if ep.fingerprint in seen:
+            problems.append(f"{p}: the same episode as {seen[ep.fingerprint]} (identical contents): delete one of them")
+        seen[ep.fingerprint] = p
     for p in sorted((root / EPISODE_DIR).glob("*.tmp*")):
         problems.append(f"{p}: unfinished write (removed by the next `moo collect`)")
     return problems

@@ -28,9 +28,11 @@ episode the window is padded by repeating frame 0 (and ``pad_mask`` says which s
 from __future__ import annotations
 
 import collections
+import hashlib
 import io
 import json
 import os
+import re
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -40,6 +42,9 @@ from PIL import Image
 
 FORMAT_VERSION = 1
 EPISODE_DIR = "episodes"
+EPISODE_NAME = re.compile(r"^\d{6}\.zip$")  # what episode_path writes: the slot number
+# per-step label arrays: (columns, or None for one value per step)
+LABELS = {"proprio": 8, "action": 7, "executed": 7, "terminate": None}
 
 
 class DatasetError(ValueError):
@@ -96,6 +101,33 @@ def write_episode(root: Path, index: int, rec: EpisodeRecord) -> Path:
     return path
 
 
+_REFILL = "; delete the file and run the same `moo collect` command again to refill its slot"
+
+
+def label_problem(name: str, a: np.ndarray, steps: int) -> str | None:
+    """What is wrong with a label array of an episode of ``steps`` steps (None: nothing)."""
+    from openmoo.action import ACTION_HIGH, ACTION_LOW
+
+    cols = LABELS[name]
+    shape = (steps,) if cols is None else (steps, cols)
+    if a.shape != shape:
+        return f"has shape {a.shape}, expected {shape}"
+    if not (np.issubdtype(a.dtype, np.number) or a.dtype == bool):
+        return f"holds {a.dtype} values, expected numbers"
+    if not np.isfinite(a).all():
+        bad = np.argwhere(~np.isfinite(a))[0]
+        return f"holds a non-finite value ({a[tuple(bad)]}) at step {bad[0]}"
+    if name == "terminate" and not np.isin(a, (0, 1)).all():
+        return f"holds {a[~np.isin(a, (0, 1))][0]}, expected 0 or 1 at every step"
+    if name in ("action", "executed"):
+        tol = 1e-4
+        out = (a < ACTION_LOW - tol) | (a > ACTION_HIGH + tol)
+        if out.any():
+            t, j = np.argwhere(out)[0]
+            return f"holds {a[t, j]:.4g} at step {t}, dimension {j}: outside the action bounds [{ACTION_LOW[j]}, {ACTION_HIGH[j]}]"
+    return None
+
+
 # Episode files kept open at once, across every reader in the process (a dataset of 10,000 episodes
 # opened twice, by the trainer and its loader, would pass the usual limit of open files).
 MAX_OPEN = 256
@@ -122,6 +154,10 @@ class EpisodeFile:
         missing += [f"rgb/{t:04d}.png" for t in (0, self.steps - 1) if f"rgb/{t:04d}.png" not in names]
         if missing:
             raise DatasetError(f"{self.path}: missing members {missing}")
+        # content key for caches built from this file (frame store, detections): every member's CRC
+        # and size, from the zip's directory (no member is read)
+        listing = sorted(f"{i.filename}:{i.CRC}:{i.file_size}" for i in self._archive().infolist())
+        self.fingerprint = hashlib.sha1("\n".join(listing).encode()).hexdigest()[:16]
         self._arrays: dict[str, np.ndarray] = {}
 
     def _archive(self) -> zipfile.ZipFile:
@@ -141,8 +177,17 @@ class EpisodeFile:
             raise DatasetError(f"{self.path}: cannot read {name} ({e})") from None
 
     def array(self, name: str) -> np.ndarray:
+        """A label array, checked on first read (shape, type, finite, within the action bounds)."""
         if name not in self._arrays:
-            self._arrays[name] = np.load(io.BytesIO(self._read(f"{name}.npy")), allow_pickle=False)
+            try:
+                a = np.load(io.BytesIO(self._read(f"{name}.npy")), allow_pickle=False)
+            except ValueError as e:  # object arrays, bad headers
+                raise DatasetError(f"{self.path}: {name}.npy is not a plain numeric array ({e}){_REFILL}") from None
+            if name in LABELS:
+                problem = label_problem(name, a, self.steps)
+                if problem:
+                    raise DatasetError(f"{self.path}: {name}.npy {problem}{_REFILL}")
+            self._arrays[name] = a
         return self._arrays[name]
 
     def rgb(self, t: int) -> np.ndarray:
@@ -161,9 +206,8 @@ class EpisodeFile:
             raise DatasetError(f"{self.path}: {e}") from None
         if bad is not None:
             raise DatasetError(f"{self.path}: member {bad} is corrupt (CRC mismatch)")
-        for n in ("proprio", "action", "terminate"):
-            if len(self.array(n)) != self.steps:
-                raise DatasetError(f"{self.path}: {n} has {len(self.array(n))} rows, expected {self.steps}")
+        for n in LABELS:
+            self.array(n)
 
     def close(self) -> None:
         if self._zip is not None:

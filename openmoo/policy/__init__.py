@@ -77,17 +77,20 @@ def make_policy(config: PolicyConfig | str, kind: str | None = None) -> TokenPol
     return _policy_class(cfg.kind)(cfg)
 
 
-def save_policy(policy: TokenPolicy, folder: str | Path, extra: dict | None = None) -> Path:
-    """safetensors weights + config.json (format version, architecture, and whatever ``extra`` says)."""
+def save_policy(policy: TokenPolicy, folder: str | Path, extra: dict | None = None,
+                more: dict | None = None) -> Path:
+    """safetensors weights + config.json (format version, architecture, and whatever ``extra`` says),
+    written as one unit (``openmoo.checkpoint.write_folder``); ``more`` adds files {name: write(path)}
+    to the same unit (the trainer's optimiser state)."""
     from safetensors.torch import save_file
 
-    folder = Path(folder)
-    folder.mkdir(parents=True, exist_ok=True)
+    from openmoo.checkpoint import CONFIG, WEIGHTS, write_folder
+
     state = {k: v.detach().cpu().contiguous() for k, v in policy.state_dict().items()}
-    save_file(state, str(folder / "model.safetensors"))
     meta = {"format_version": CHECKPOINT_VERSION, "config": policy.config.to_dict(), **(extra or {})}
-    (folder / "config.json").write_text(json.dumps(meta, indent=1))
-    return folder
+    return write_folder(folder, {WEIGHTS: lambda path: save_file(state, str(path)),
+                                 CONFIG: lambda path: path.write_text(json.dumps(meta, indent=1)),
+                                 **(more or {})})
 
 
 def train_seconds(meta: dict) -> float:
@@ -103,8 +106,8 @@ def load_policy(folder: str | Path, device: str = "cpu") -> TokenPolicy:
     meta, state = read_folder(folder, CHECKPOINT_VERSION, CheckpointError, "policy checkpoint")
     try:
         cfg = PolicyConfig(**meta["config"])
-    except TypeError as e:
-        raise CheckpointError(f"{folder / CONFIG}: config does not match this openmoo's PolicyConfig ({e})") from None
+    except (KeyError, TypeError, ValueError) as e:
+        raise CheckpointError(f"{folder / CONFIG}: no architecture this openmoo's PolicyConfig can build ({type(e).__name__}: {e})") from None
     policy = make_policy(cfg)
     policy.meta = {k: v for k, v in meta.items() if k != "config"}  # how it was trained: command, dataset, detector...
     load_into(policy, state, folder, CheckpointError)
@@ -124,5 +127,18 @@ def load_named(ref: str | Path, device: str = "cpu") -> TokenPolicy:
     raise CheckpointError(f"{ref!r} is neither a shipped policy ({', '.join(shipped_policies())}, or expert where allowed) nor a checkpoint folder")
 
 
-__all__ = ["CheckpointError", "POLICY_CLASSES", "PRESETS", "PolicyConfig", "TokenPolicy", "load_named", "load_policy", "make_policy", "preset",
-           "register_policy", "save_policy", "shipped_policies", "train_seconds"]
+__all__ = [
+    "POLICY_CLASSES",
+    "PRESETS",
+    "CheckpointError",
+    "PolicyConfig",
+    "TokenPolicy",
+    "load_named",
+    "load_policy",
+    "make_policy",
+    "preset",
+    "register_policy",
+    "save_policy",
+    "shipped_policies",
+    "train_seconds",
+]

@@ -27,6 +27,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
+from openmoo.argtypes import non_negative_int
 from openmoo.catalog import load_catalog
 from openmoo.detect.heldout import HELDOUT_OBJECTS, HELDOUT_PARAPHRASE, training_phrasings
 from openmoo.detect.miniowl import FORMAT_VERSION, MiniOwl, cxcywh_to_xyxy, exemplar_canvas, image_query_vector
@@ -257,7 +258,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--bf16", action=argparse.BooleanOptionalAction, default=True)
     p.add_argument("--render-workers", type=int, default=1)
     p.add_argument("--threads", type=int, default=1, help="torch threads for the training process")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=non_negative_int, default=0)
     p.add_argument("--scene-skills", default="pick,knock_over,place_upright", help="object 0 of each scene starts in one of "
                    "these skills' poses (place_upright: lying); version 1 saw pick poses only")
     p.add_argument("--hard-share", type=float, default=0.5, help="share of scenes built like the benchmark's: a random "

@@ -1,0 +1,39 @@
+"""argparse types for the command lines: a bad value is an error that names the flag and what it
+expects (argparse adds the flag's name), never a traceback from deep inside."""
+
+from __future__ import annotations
+
+import argparse
+
+
+def non_negative_int(text: str) -> int:
+    """--seed and the like: numpy and gymnasium take only seeds >= 0."""
+    try:
+        value = int(text)
+    except ValueError:
+        value = None
+    if value is None or value < 0:
+        raise argparse.ArgumentTypeError(f"expected a non-negative integer (0, 1, 2, ...), got {text!r}")
+    return value
+
+
+def positive_int(text: str) -> int:
+    """Counts that must be at least 1 (--history, ...)."""
+    try:
+        value = int(text)
+    except ValueError:
+        value = None
+    if value is None or value < 1:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}")
+    return value
+
+
+def non_empty(example: str):
+    """A text argument that must say something, e.g. a detector query."""
+
+    def check(text: str) -> str:
+        if not text.strip():
+            raise argparse.ArgumentTypeError(f"empty; give one such as {example!r}")
+        return text
+
+    return check
