@@ -10,7 +10,7 @@
 #   recipes/policies.sh moo-nomask   # MOO with an all-zero mask (the no-grounding control)
 #
 # Environment: MOO (the command, default `moo`), WORKERS (default 2), STEPS (default 15000),
-# TRAIN_ARGS (more `moo train` options, e.g. TRAIN_ARGS=--gripper-token; word-split).
+# TRAIN_ARGS (more `moo train` options, e.g. TRAIN_ARGS="--lr 5e-4"; word-split).
 set -euo pipefail
 name=${1:?usage: recipes/policies.sh moo|rt1|vima_like|moo-oracle|moo-nomask}
 MOO=${MOO:-moo}
@@ -29,11 +29,11 @@ esac
 $MOO collect --out data/paper10k --mix paper --episodes 10000 --workers "$WORKERS" --seed 0 --noise 0.01
 $MOO collect --out data/val --mix paper --episodes 300 --workers "$WORKERS" --seed 1 --noise 0.01
 
-# 2. behaviour cloning, one frame of history, validation every 1000 steps
+# 2. behaviour cloning, one frame of history and the gripper token, validation every 1000 steps
 run=runs/$name
 resume=()
 [ -f "$run/train_state.pt" ] && resume=(--resume)
-$MOO train --data data/paper10k --val-data data/val --policy "$kind" --preset moo-cpu --history 1 --steps "$STEPS" \
+$MOO train --data data/paper10k --val-data data/val --policy "$kind" --preset moo-cpu --history 1 --gripper-token --steps "$STEPS" \
   --batch 32 --threads 2 --save-every 500 --keep-every 2500 --val-every 1000 --detector "$detector" --out "$run" "${resume[@]}" ${TRAIN_ARGS:-}
 
 # 3. closed loop: five skills x three splits x 50 episodes, with the same mask source
