@@ -4,6 +4,7 @@ expects (argparse adds the flag's name), never a traceback from deep inside."""
 from __future__ import annotations
 
 import argparse
+import math
 
 
 def non_negative_int(text: str) -> int:
@@ -37,3 +38,16 @@ def non_empty(example: str):
         return text
 
     return check
+
+
+def pixel_point(text: str) -> tuple[float, float]:
+    """--click X,Y: a pixel of the first frame, x to the right and y down from its top-left corner
+    (whether it lies inside the image is checked where the image size is known)."""
+    try:
+        x, y = (float(v) for v in text.split(","))
+    except ValueError:
+        x = y = math.nan
+    if not (math.isfinite(x) and math.isfinite(y) and x >= 0 and y >= 0):
+        raise argparse.ArgumentTypeError(f"expected a pixel X,Y (two numbers >= 0, x right and y down from the top-left corner, "
+                                         f"e.g. 64,80), got {text!r}")
+    return x, y

@@ -4,14 +4,18 @@
     moo catalog --json                  # the same as JSON
     moo catalog --sheet sheet.png       # a picture of every object with its name
     moo run "pick purple eggplant" --video out/run.mp4   # shipped MOO policy + miniowl detector
+    moo run "pick purple eggplant" --image-query eggplant.png   # which object: an exemplar crop (or --click X,Y)
     moo bench-expert --episodes 100 --workers 2
     moo collect --out data/paper --mix paper --episodes 5000 --workers 2
     moo dataset stats data/paper        # counts per skill/object + a bar chart PNG
     moo dataset show data/paper --episode 3 --out ep3.gif
     moo dataset check data/paper        # every bad episode, by file
+    moo dataset export data/paper --format lerobot --out out/paper-lerobot   # LeRobotDataset v3.0
+    moo dataset import out/paper-lerobot --out data/paper-again
     moo detect frame.png "red soda can" --out boxes.png
     moo train --data data/paper --policy moo --out runs/moo
     moo eval --policy moo --policy rt1 --skills all --episodes 50 --workers 2 --out results/main
+    moo eval --policy moo --skills pick --modality image --out results/pick-image   # exemplar crops (or click)
 """
 
 from __future__ import annotations
@@ -20,7 +24,7 @@ import argparse
 import json
 import sys
 
-from openmoo.argtypes import non_empty, non_negative_int
+from openmoo.argtypes import non_empty, non_negative_int, pixel_point
 
 
 def _catalog(args) -> int:
@@ -49,18 +53,35 @@ def _catalog(args) -> int:
     return 0
 
 
+def _image_query_file(path: str):
+    """--image-query: read and checked while parsing, so a bad file is an error naming the flag and the file."""
+    from openmoo.detect import DetectorError, ImageQuery
+
+    try:
+        return ImageQuery.from_file(path)
+    except DetectorError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
+
+
 def _run(args) -> int:
     from openmoo.run import run_instruction
 
+    if not args.strict:  # say what the free text was read as before the episode starts (stderr under --json)
+        from openmoo.freeform import understand
+
+        print(understand(args.instruction), file=sys.stderr if args.json else sys.stdout, flush=True)
     res = run_instruction(args.instruction, policy=args.policy, detector=args.detector, seed=args.seed, distractors=args.scene_objects,
-                          variant=args.variant, video=args.video, catalog_files=tuple(args.catalog))
+                          variant=args.variant, video=args.video, catalog_files=tuple(args.catalog), image_queries=args.image_query,
+                          clicks=args.click, strict=args.strict)
     if args.json:
         print(json.dumps(res, indent=1))
     else:
         print(f"{res['instruction']!r} with {res['policy']}: {'SUCCESS' if res['success'] else 'FAILURE'} "
               f"after {res['steps']} steps ({res['reason']})")
-        for name, box in res.get("detections", {}).items():
-            print(f"  {args.detector}: {name!r} {'not found' if box is None else f'box {box}'}")
+        for box, query in zip(res.get("detections", {}).values(), res.get("queries", [])):
+            print(f"  {args.detector}: {query!r} {'not found' if box is None else f'box {box}'}")
+        for name, (x, y) in res.get("clicks", {}).items():
+            print(f"  click: {name!r} at {x:g},{y:g} (the mask's dot)")
         if "video" in res:
             print(f"video: {res['video']}  first frame: {res['first_frame']}")
         elif "first_frame" in res:
@@ -110,6 +131,8 @@ def _dagger(args) -> int:
 def _dataset(args) -> int:
     from openmoo.data import Dataset, check, plot_stats
 
+    if args.action in ("export", "import"):
+        return _dataset_convert(args)
     if args.action == "check":
         problems = check(args.dir)
         for p in problems:
@@ -139,6 +162,23 @@ def _dataset(args) -> int:
     frames = [caption(ep.rgb(t), [m["instruction"], f"step {t}  seed {m['seed']}"], scale=3) for t in range(ep.steps)]
     out = args.out or f"episode_{args.episode:06d}.gif"
     print(f"wrote {write_video(out, frames)} ({ep.steps} frames: {m['instruction']!r}, {m['reason']})")
+    return 0
+
+
+def _dataset_convert(args) -> int:
+    from openmoo.data.lerobot import export_lerobot, import_lerobot
+
+    if not args.out:
+        raise ValueError(f"dataset {args.action} needs --out: a new folder to write")
+    if args.action == "export":
+        st = export_lerobot(args.dir, args.out, video=args.video)
+        print(f"wrote {st['out']}: LeRobotDataset v3.0, {st['episodes']} episodes, {st['frames']} frames, {st['tasks']} tasks, "
+              f"{st['bytes'] / 1e6:.1f} MB ({st['video']} video) in {st['seconds']:.1f} s")
+    else:
+        st = import_lerobot(args.dir, args.out)
+        print(f"wrote {st['out']}: {st['episodes']} episodes, {st['frames']} frames in {st['seconds']:.1f} s")
+    if args.json:
+        print(json.dumps(st, indent=1))
     return 0
 
 
@@ -240,7 +280,7 @@ def _eval(args) -> int:
     skills = parse_list(args.skills, tuple(SKILLS), "skill")
     splits = parse_list(args.splits, ALL_SPLITS + ("train",), "split")
     res = evaluate_many(args.policy, skills, splits, args.episodes, args.out, detector=args.detector, variant=args.variant,
-                        workers=args.workers, seed=args.seed, videos=args.videos, resume=not args.no_resume)
+                        workers=args.workers, seed=args.seed, videos=args.videos, resume=not args.no_resume, modality=args.modality)
     if args.json:
         print(json.dumps(res, indent=1))
         return 0
@@ -290,6 +330,12 @@ def _detectors() -> str:
     return ", ".join(DETECTORS)
 
 
+def _modalities() -> tuple[str, ...]:
+    from openmoo.episode import MODALITIES
+
+    return MODALITIES
+
+
 def _mask_sources() -> str:
     from openmoo.mask import NO_MASK
 
@@ -326,7 +372,9 @@ def build_parser() -> argparse.ArgumentParser:
     c.set_defaults(fn=_catalog)
 
     r = sub.add_parser("run", help="run one instruction in the simulator and record a video")
-    r.add_argument("instruction", type=non_empty("pick red soda can"), help='e.g. "pick red soda can"')
+    r.add_argument("instruction", type=non_empty("pick red soda can"),
+                   help='a template ("pick red soda can") or free text ("hand me the red soda can please")')
+    r.add_argument("--strict", action="store_true", help="accept only the five templates, no free-text reading")
     r.add_argument("--policy", default="moo", help=f"a shipped policy ({_shipped()}; default moo), a checkpoint folder, or expert")
     r.add_argument("--detector", default="miniowl", help=f"mask source: {_mask_sources()} (default miniowl), or a miniowl weights folder")
     r.add_argument("--seed", type=non_negative_int, default=0)
@@ -334,6 +382,12 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--variant", default="default", help=f"scene variant: {_variants()}")
     r.add_argument("--video", metavar="PATH", help="write an .mp4 or .gif (and a .png of the first frame)")
     r.add_argument("--catalog", action="append", default=[], metavar="FILE")
+    r.add_argument("--image-query", action="append", type=_image_query_file, metavar="PNG",
+                   help="say which object with an exemplar crop instead of its description (once per instruction object, in order; "
+                        "the instruction's names still build the scene and judge success)")
+    r.add_argument("--click", action="append", type=pixel_point, metavar="X,Y",
+                   help="say which object with a pixel of the first frame: the mask's dot itself, no detector (once per object, in order; "
+                        "camera pixels, 0-127 for the shipped policies: the --video PNG is enlarged by its size / 128)")
     r.add_argument("--json", action="store_true")
     r.set_defaults(fn=_run)
 
@@ -373,12 +427,17 @@ def build_parser() -> argparse.ArgumentParser:
     dg.add_argument("--seed", type=non_negative_int, default=500_000, help="rollout seeds (keep them apart from the demonstrations')")
     dg.set_defaults(fn=_dagger)
 
-    d = sub.add_parser("dataset", help="inspect a dataset: stats, show, check")
-    d.add_argument("action", choices=["stats", "show", "check"])
-    d.add_argument("dir")
+    from openmoo.data.lerobot import VIDEO_CODECS
+
+    d = sub.add_parser("dataset", help="inspect a dataset (stats, show, check); export it as, or import it from, a LeRobot dataset")
+    d.add_argument("action", choices=["stats", "show", "check", "export", "import"])
+    d.add_argument("dir", help="the dataset (for import: the LeRobot dataset to read)")
     d.add_argument("--episode", type=int, default=0)
-    d.add_argument("--out", help="video path for show (.gif or .mp4)")
+    d.add_argument("--out", help="video path for show (.gif or .mp4); the new folder for export and import")
     d.add_argument("--plot", help="chart path for stats (default DIR/stats.png)")
+    d.add_argument("--format", default="lerobot", choices=["lerobot"], help="export/import format: LeRobotDataset v3.0")
+    d.add_argument("--video", default="h264", choices=list(VIDEO_CODECS),
+                   help="export: camera video encoding (h264: small, lossy; h264-lossless: exact frames, ~4x larger)")
     d.add_argument("--json", action="store_true")
     d.set_defaults(fn=_dataset)
 
@@ -413,6 +472,9 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--videos", type=int, default=1, help="videos of successes and of failures per cell and worker")
     ev.add_argument("--out", default="results/eval", metavar="DIR")
     ev.add_argument("--no-resume", action="store_true", help="start over instead of continuing an interrupted run in --out")
+    ev.add_argument("--modality", default="text", choices=_modalities(),
+                    help="how each episode names its objects: text (the instruction's descriptions, default), image (an exemplar "
+                         "crop of each object from another scene, to the detector), click (the centre of its ground-truth box: the dot)")
     ev.add_argument("--json", action="store_true")
     ev.set_defaults(fn=_eval)
 

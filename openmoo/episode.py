@@ -12,20 +12,29 @@ and DAgger, and the one video layout they all write.
 An :class:`Agent` is told the instruction once, on the first frame (``begin``), then acts on each
 observation (``act``). The scripted expert reads privileged state; a learned policy gets its object
 mask from a detector run on that first frame (for the policies that read a mask), exactly as in
-the paper. ``on_step(env, obs, step)`` is called with every observation before the step taken from
+the paper. How the policy is told *which* objects is the agent's query source, asked on that first
+frame: the instruction's descriptions (text, the default), exemplar crops of the objects (image) or
+pixels a person clicked (click), the paper's three modalities, through one grounding path:
+
+    agent = PolicyAgent(policy, detector="miniowl", queries=ExemplarQueries("out/exemplars"))
+    agent = PolicyAgent(policy, queries=fixed_queries([Click(40, 52)]))   # the dot itself, no detector
+
+``on_step(env, obs, step)`` is called with every observation before the step taken from
 it, and once more with the final observation and ``step=None``.
 """
 
 from __future__ import annotations
 
 import os
+import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Protocol
 
 import numpy as np
 
-from openmoo.mask import NO_MASK, ObjectNotFound, render_mask
+from openmoo.detect.base import ImageQuery
+from openmoo.mask import NO_MASK, Click, ObjectNotFound, box_centre, render_mask
 from openmoo.sim.env import TabletopEnv
 
 
@@ -44,8 +53,10 @@ class Grounding:
     """What the agent was told about the instruction's objects on the first frame."""
 
     names: list[str]  # the instruction's object descriptions, in role order
-    boxes: list | None = None  # the detector's best box per object (None: not found); None when no detector ran
+    boxes: list | None = None  # the detector's best box per object (None: not found), a click's zero-size box; None when no grounding ran
     not_found: str | None = None  # why no mask could be made; the episode then ends before its first step
+    modality: str | None = None  # how the objects were named to the grounding: text, image, click (MODALITIES); None when none ran
+    queries: list[str] | None = None  # each object's query in words: its description, "red apple (image query NAME)", ...
 
 
 class Agent(Protocol):
@@ -80,29 +91,172 @@ class ExpertAgent:
         return Step(s.executed, bool(s.terminate), label=s.action)
 
 
+# ------------------------------------------------------------------------------ naming the objects
+# A query source is asked on each episode's first frame for one query per instruction object, in
+# role order: a description (str), an exemplar crop (ImageQuery) or a pixel (Click); None where none
+# can be made (that object then counts as not found, as a detector's miss does).
+Query = str | ImageQuery | Click | None
+QuerySource = Callable[[TabletopEnv, dict], list]
+MODALITIES = ("text", "image", "click")  # the paper's ways to say which object; `moo eval --modality`
+EXEMPLAR_SEED = 4_000_000  # exemplar scenes' seeds: apart from collection, DAgger, bench, evaluation and detector-bench seeds
+EXEMPLAR_MARGIN = 3  # pixels of scene kept around an exemplar's box
+
+
+def text_queries(env: TabletopEnv, obs: dict) -> list[str]:
+    """The instruction's own descriptions (the default)."""
+    return list(env.episode.instruction.objects)
+
+
+def click_queries(env: TabletopEnv, obs: dict) -> list[Click | None]:
+    """The centre of each instruction object's ground-truth box in the first frame (from the
+    segmentation): exactly the dot a person clicking the middle of the object would make."""
+    from openmoo.detect import boxes_from_segmentation
+
+    seg = obs["seg"] if "seg" in obs else env.render_seg()
+    boxes = boxes_from_segmentation(seg, list(range(len(env.episode.instruction.objects))))
+    return [None if b is None else Click(*box_centre(b)) for b in boxes]
+
+
+def fixed_queries(queries: list[Query]) -> QuerySource:
+    """The same queries in every episode (`moo run --image-query` / `--click`)."""
+    queries = list(queries)
+    return lambda env, obs: list(queries)
+
+
+class ExemplarQueries:
+    """Image queries for evaluation: for each instruction object, a crop of the same object from a
+    different scene: the skill's scene with the same instruction objects (so in the same starting
+    pose, e.g. lying for place_upright) but another layout and distractors, rendered with a seed of
+    its own that depends on skill, split and objects alone (the same crop in every worker and on
+    resume), always in the default variant (a picture taken elsewhere), and cut out of the object's
+    segmentation box with ``margin`` pixels around it. Crops are kept in memory and, with
+    ``cache_dir``, as PNGs there (to look at, and read back by other workers)."""
+
+    def __init__(self, cache_dir: str | Path | None = None, margin: int = EXEMPLAR_MARGIN):
+        self.cache_dir = None if cache_dir is None else Path(cache_dir)
+        self.margin = margin
+        self._crops: dict[tuple, list] = {}
+        self._env: TabletopEnv | None = None
+
+    def __call__(self, env: TabletopEnv, obs: dict) -> list[ImageQuery | None]:
+        ep = env.episode
+        key = (ep.skill, ep.split, tuple(o.spec.id for o in ep.objects[: len(ep.instruction.objects)]))
+        if key not in self._crops:
+            self._crops[key] = self._read(key) or self._render(env, key)
+        return [None if c is None else ImageQuery(c, f"exemplar of {n}") for c, n in zip(self._crops[key], ep.instruction.objects)]
+
+    @staticmethod
+    def seed(key: tuple) -> int:
+        return EXEMPLAR_SEED + zlib.crc32(repr(key).encode()) % 1_000_000
+
+    def crop(self, rgb: np.ndarray, seg: np.ndarray, index: int) -> np.ndarray | None:
+        ys, xs = np.nonzero(seg == index)
+        if len(xs) == 0:
+            return None
+        m, (h, w) = self.margin, seg.shape
+        return np.ascontiguousarray(rgb[max(ys.min() - m, 0) : min(ys.max() + 1 + m, h), max(xs.min() - m, 0) : min(xs.max() + 1 + m, w)])
+
+    def _render(self, env: TabletopEnv, key: tuple) -> list:
+        skill, split, ids = key
+        if self._env is None or self._env.image_size != env.image_size or self._env.catalog is not env.catalog:
+            self._env = TabletopEnv(skill=skill, split=split, image_size=env.image_size, catalog=env.catalog)
+        obs, _ = self._env.reset(seed=self.seed(key), options={"skill": skill, "split": split, "objects": list(ids)})
+        crops = [self.crop(obs["rgb"], obs["seg"], i) for i in range(len(ids))]
+        if self.cache_dir is not None:
+            from PIL import Image
+
+            self.cache_dir.mkdir(parents=True, exist_ok=True)
+            for path, c in zip(self._paths(key), crops):
+                if c is not None:  # written whole or not at all: another worker may be reading
+                    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+                    Image.fromarray(c).save(tmp, format="PNG")
+                    os.replace(tmp, path)
+        return crops
+
+    def _read(self, key: tuple) -> list | None:
+        if self.cache_dir is None or not all(p.exists() for p in self._paths(key)):
+            return None
+        from PIL import Image
+
+        return [np.asarray(Image.open(p).convert("RGB")) for p in self._paths(key)]
+
+    def _paths(self, key: tuple) -> list[Path]:
+        skill, split, ids = key
+        return [self.cache_dir / f"{skill}-{split}-{'+'.join(ids)}.{i}.png" for i in ids]
+
+
+def modality_queries(modality: str, detector: str = "miniowl", cache_dir: str | Path | None = None) -> QuerySource:
+    """The query source of an evaluation modality, checked against the mask source: ``text`` (the
+    instruction's descriptions), ``image`` (:class:`ExemplarQueries`, crops cached under
+    ``cache_dir``), ``click`` (:func:`click_queries`; the detector is not used)."""
+    if modality not in MODALITIES:
+        raise ValueError(f"unknown modality {modality!r}; valid: {', '.join(MODALITIES)}")
+    if modality != "text" and detector == NO_MASK:
+        raise ValueError(f"modality {modality} makes a mask, detector {NO_MASK!r} is the no-mask control: choose one")
+    if modality == "image" and detector == "oracle":
+        raise ValueError("the oracle detector resolves text queries only; modality image needs a learned detector (e.g. miniowl)")
+    return {"text": text_queries, "click": click_queries}.get(modality) or ExemplarQueries(cache_dir)
+
+
+def modality_of(queries: list[Query]) -> str:
+    """text, image or click (text+image where an episode mixes descriptions and exemplars)."""
+    kinds = [m for m, t in zip(MODALITIES, (str, ImageQuery, Click)) if any(isinstance(q, t) for q in queries)]
+    return "+".join(kinds) or "none"
+
+
+def query_label(query: Query, name: str) -> str:
+    """The query in words, for records and not-found messages."""
+    if isinstance(query, ImageQuery):
+        return f"{name} (image query {query.name})"
+    if isinstance(query, Click):
+        return f"{name} (click at {query.x:g}, {query.y:g})"
+    return f"{name} (no query)" if query is None else query
+
+
+def ground(detector: str, rgb: np.ndarray, queries: list[Query], seg: np.ndarray | None = None) -> list:
+    """One box per query (None: not found). A click is its own zero-size box, no detector;
+    descriptions and exemplars go to the detector in one call. An episode's objects are either all
+    clicked or all detected (the oracle reads object i at query i)."""
+    from openmoo.detect import first_frame_boxes
+
+    asked = [q for q in queries if q is not None]
+    if any(isinstance(q, Click) for q in asked):
+        if not all(isinstance(q, Click) for q in asked):
+            raise ValueError(f"clicks name every object of an episode or none; got {modality_of(queries)}")
+        return [None if q is None else q.box for q in queries]
+    found = iter(first_frame_boxes(detector, rgb, asked, seg=seg) if asked else [])
+    return [None if q is None else next(found) for q in queries]
+
+
 class PolicyAgent:
     """A learned policy with its detector. For policies that read a mask, the detector runs once on
     the first frame and the box centres become the mask (``oracle``: the simulator's segmentation;
-    ``none``: an all-zero mask, the no-grounding control)."""
+    ``none``: an all-zero mask, the no-grounding control). ``queries`` says how the objects are
+    named to the detector (default :func:`text_queries`; see the query sources above)."""
 
-    def __init__(self, policy, detector: str = "miniowl", name: str | None = None):
+    def __init__(self, policy, detector: str = "miniowl", name: str | None = None, queries: QuerySource | None = None):
+        if queries is not None and queries is not text_queries and detector == NO_MASK:
+            raise ValueError(f"detector {NO_MASK!r} (the no-mask control) reads no queries; give it none")
         self.policy, self.detector = policy, detector
+        self.queries = queries or text_queries
         self.name = name or policy.config.kind
         self.image_size = policy.config.image_size
 
     def begin(self, env: TabletopEnv, obs: dict) -> Grounding:
-        from openmoo.detect import first_frame_boxes
-
         ins = env.episode.instruction
         g = Grounding(list(ins.objects))
         mask = None
         if self.policy.uses_mask and self.detector == NO_MASK:
             mask = np.zeros((self.image_size, self.image_size), np.float32)
         elif self.policy.uses_mask:
+            queries = self.queries(env, obs)
+            if len(queries) != len(g.names):
+                raise ValueError(f"{ins.text!r} names {len(g.names)} object(s); got {len(queries)} queries")
+            g.modality, g.queries = modality_of(queries), [query_label(q, n) for q, n in zip(queries, g.names)]
             seg = env.render_seg() if self.detector == "oracle" else None
-            g.boxes = first_frame_boxes(self.detector, obs["rgb"], g.names, seg=seg)
+            g.boxes = ground(self.detector, obs["rgb"], queries, seg=seg)
             try:
-                mask = render_mask(g.boxes, self.image_size, env.image_size, g.names)
+                mask = render_mask(g.boxes, self.image_size, env.image_size, g.queries)
             except ObjectNotFound as e:
                 g.not_found = str(e)
                 return g
@@ -147,13 +301,14 @@ def policy_label(ref: str) -> str:
     return Path(ref).name if os.sep in ref or Path(ref).exists() else ref
 
 
-def make_agent(ref: str, detector: str = "miniowl"):
-    """``expert``, a shipped policy name (moo, rt1, vima_like) or a checkpoint folder, with its detector."""
+def make_agent(ref: str, detector: str = "miniowl", queries: QuerySource | None = None):
+    """``expert``, a shipped policy name (moo, rt1, vima_like) or a checkpoint folder, with its
+    detector and query source (the expert reads privileged state and neither)."""
     if ref == "expert":
         return ExpertAgent()
     from openmoo.policy import load_named
 
-    return PolicyAgent(load_named(ref), detector, name=policy_label(ref))
+    return PolicyAgent(load_named(ref), detector, name=policy_label(ref), queries=queries)
 
 
 @dataclass
@@ -244,7 +399,12 @@ class EpisodeVideo:
         if not self.frames:
             raise ValueError("no frames recorded: pass this EpisodeVideo as run_episode's on_step")
         g = result.grounding
-        header = "detections + mask dots" if g.boxes is not None else result.agent
+        if g.boxes is None:
+            header = result.agent
+        elif g.modality == "click":
+            header = "clicks = mask dots"
+        else:
+            header = "detections + mask dots" if g.modality == "text" else f"{g.modality} queries: detections + mask dots"
         out = [caption(self.first_frame(result), [result.instruction, header])] * 6
         scale = self._enlarged(self.frames[0])[1]
         dots = box_centres(g.boxes, scale)
@@ -269,5 +429,6 @@ class EpisodeVideo:
         return frame, frame.shape[1] / self.image_size
 
 
-__all__ = ["Agent", "EpisodeResult", "EpisodeVideo", "ExpertAgent", "Grounding", "PolicyAgent", "RelabelledAgent", "Step", "make_agent",
-           "policy_label", "run_episode"]
+__all__ = ["MODALITIES", "Agent", "Click", "EpisodeResult", "EpisodeVideo", "ExemplarQueries", "ExpertAgent", "Grounding", "ImageQuery",
+           "PolicyAgent", "Query", "QuerySource", "RelabelledAgent", "Step", "click_queries", "fixed_queries", "ground", "make_agent",
+           "modality_of", "modality_queries", "policy_label", "query_label", "run_episode", "text_queries"]

@@ -2,6 +2,7 @@
 
     moo eval --policy moo --policy rt1 --skills all --episodes 50 --workers 2 --out results/main
     moo eval --policy runs/moo --skills pick --variant table_checker --out results/checker
+    moo eval --policy moo --skills pick,move_near --splits seen,unseen_category --modality image --out results/modality-image
 
     from openmoo.evaluate import evaluate
     summary = evaluate("moo", skills=["pick"], splits=["seen", "unseen_category"], episodes=20, out="results/pick")
@@ -11,6 +12,12 @@ collection and bench seeds), the detector once on the first frame, the mask, the
 it terminates or the skill's time limit; the skill's success predicate gives the verdict and its
 reason. A detector that does not find an instruction's object makes the episode a failure with the
 reason "object not found".
+
+The modality says how each episode names its objects to the policy's grounding: ``text`` (the
+instruction's descriptions, to the detector), ``image`` (an exemplar crop of each object from another
+scene, to the detector: :class:`openmoo.episode.ExemplarQueries`, crops kept under
+``OUT/<policy>/exemplars``) or ``click`` (the centre of each object's ground-truth box in the first
+frame, the dot itself, no detector).
 
 Output folder, per policy (``OUT/<policy>/``):
     episodes.jsonl   one line per finished episode (resuming skips these)
@@ -34,7 +41,7 @@ from pathlib import Path
 import numpy as np
 
 from openmoo.catalog import EVAL_SPLITS
-from openmoo.episode import EpisodeVideo, make_agent, policy_label, run_episode
+from openmoo.episode import EpisodeVideo, make_agent, modality_queries, policy_label, run_episode
 from openmoo.reports import format_comparison, format_objects, format_table, plot_comparison, plot_curve, summarize
 from openmoo.sim.env import TabletopEnv
 from openmoo.sim.skills import get_skill
@@ -59,14 +66,17 @@ class Job:
 _STATE: dict = {}
 
 
-def _init_worker(policy_ref: str, detector: str, seed: int, video_dir: str | None, videos_per_cell: int, threads: int) -> None:
+def _init_worker(policy_ref: str, detector: str, modality: str, exemplar_dir: str | None, seed: int, video_dir: str | None,
+                 videos_per_cell: int, threads: int) -> None:
     os.environ.setdefault("LP_NUM_THREADS", "1")
     import torch
 
     if threads:
         torch.set_num_threads(threads)
     _STATE.clear()
-    _STATE.update(agent=make_agent(policy_ref, detector), seed=seed, video_dir=video_dir, videos=videos_per_cell, envs={}, videos_written={})
+    queries = modality_queries(modality, detector, exemplar_dir)
+    _STATE.update(agent=make_agent(policy_ref, detector, queries), seed=seed, video_dir=video_dir, videos=videos_per_cell, envs={},
+                  videos_written={})
 
 
 def _run_job(job: Job) -> dict:
@@ -88,7 +98,7 @@ def _run_job(job: Job) -> dict:
         "seed": seed,
         "instruction": r.instruction,
         "target": r.targets[0],
-        "queries": r.grounding.names if r.grounding.boxes is not None else [],
+        "queries": r.grounding.queries if r.grounding.boxes is not None else [],
         "success": r.success,
         "reason": r.reason,
         "steps": r.steps,
@@ -130,12 +140,13 @@ def _weights(ref: str) -> str | None:
 
 def describe_policy(ref: str) -> dict:
     if ref == "expert":
-        return {"policy": "expert", "kind": "scripted expert (privileged state)", "dataset": None, "trained_with_detector": None}
+        return {"policy": "expert", "kind": "scripted expert (privileged state)", "dataset": None, "trained_with_detector": None,
+                "reads_mask": False}
     from openmoo.policy import load_named
 
     p = load_named(ref)
     meta = getattr(p, "meta", {})
-    return {"policy": ref, "kind": p.config.kind, "parameters": p.num_parameters(), "config": p.config.to_dict(),
+    return {"policy": ref, "kind": p.config.kind, "reads_mask": p.uses_mask, "parameters": p.num_parameters(), "config": p.config.to_dict(),
             "dataset": meta.get("dataset"), "trained_with_detector": meta.get("detector"), "train_steps": meta.get("steps")}
 
 
@@ -153,8 +164,10 @@ def evaluate(
     resume: bool = True,
     progress: bool = True,
     threads: int = 1,
+    modality: str = "text",
 ) -> dict:
     """Evaluate one policy (a shipped name, a checkpoint folder, or "expert"); returns the summary.
+    ``modality`` (text, image, click) says how each episode names its objects (see the module docstring).
 
     With ``out``, finished episodes go to ``out/episodes.jsonl`` as they finish and a rerun with the
     same settings continues where it stopped; ``videos`` successes and failures per cell (and per
@@ -169,7 +182,10 @@ def evaluate(
     from openmoo.sim.variants import get_variant
 
     get_variant(variant)
-    settings = {"policy": policy, "weights": _weights(policy), "detector": detector, "variant": variant, "seed": seed}
+    modality_queries(modality, detector)  # a bad modality, or one the mask source cannot take, fails before any file is written
+    if modality != "text" and not described["reads_mask"]:
+        raise ValueError(f"modality {modality} names the objects through the mask; {policy} ({described['kind']}) reads none")
+    settings = {"policy": policy, "weights": _weights(policy), "detector": detector, "variant": variant, "seed": seed, "modality": modality}
     records: list[dict] = []
     log = None
     if out is not None:
@@ -178,8 +194,8 @@ def evaluate(
         settings_path = out / "eval.json"
         if settings_path.exists() and resume:
             try:
-                old = json.loads(settings_path.read_text())
-            except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
+                old = {"modality": "text"} | json.loads(settings_path.read_text())  # folders from before modalities were text
+            except (OSError, UnicodeDecodeError, json.JSONDecodeError, TypeError) as e:
                 raise ValueError(f"{settings_path}: unreadable ({e}); use another --out, or --no-resume to start over") from None
             if old != settings:
                 diff = ", ".join(f"{k} {old.get(k)!r} now {v!r}" for k, v in settings.items() if old.get(k) != v)
@@ -197,7 +213,8 @@ def evaluate(
     wanted = {(sk, sp, variant, k) for k in range(episodes) for sk in skills for sp in splits}
     records = [r for r in records if (r["skill"], r["split"], r["variant"], r["k"]) in wanted]
     video_dir = str(out / "videos") if out is not None and videos > 0 else None
-    init = (policy, detector, seed, video_dir, videos, threads)
+    exemplar_dir = str(out / "exemplars") if out is not None and modality == "image" else None
+    init = (policy, detector, modality, exemplar_dir, seed, video_dir, videos, threads)
     bar = tqdm(total=len(wanted), initial=len(records), desc=f"eval {policy}", unit="ep", disable=not progress)
 
     def take(rec: dict) -> None:

@@ -4,9 +4,12 @@ The paper's representation: one channel at the policy's image size, 1.0 at the c
 the first object's best box, 0.5 at the second's, 0 elsewhere.
 
     mask = render_mask([box_a, box_b], size=128, image_size=128)
+    mask = render_mask([Click(40, 52).box], size=128, image_size=128)   # mask[52, 40] == 1.0
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -17,6 +20,19 @@ NO_MASK = "none"
 
 class ObjectNotFound(ValueError):
     """A queried object has no detection: the mask would silently lose it, so we refuse."""
+
+
+@dataclass(frozen=True)
+class Click:
+    """A pixel (x, y) of the first frame given by a person (the paper's GUI click): the mask's dot
+    itself, no detector. A zero-size box at the point, so it goes wherever a detection's box goes."""
+
+    x: float
+    y: float
+
+    @property
+    def box(self) -> tuple[float, float, float, float]:
+        return (self.x, self.y, self.x, self.y)
 
 
 def box_centre(box_xyxy) -> tuple[float, float]:

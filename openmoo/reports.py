@@ -103,7 +103,13 @@ def _pct(c: dict) -> str:
 def format_table(summary: dict, skills: list[str], splits: list[str]) -> str:
     """Markdown: skills as rows, splits as columns, success with Wilson 95 % interval."""
     p = summary["policy"]
-    det = "no detector" if p["policy"] == "expert" else f"detector `{summary['settings']['detector']}`"
+    modality = summary["settings"].get("modality", "text")  # results written before modalities were text
+    if p["policy"] == "expert":
+        det = "no detector"
+    elif modality == "click":
+        det = "modality `click` (ground-truth box centres as the mask's dots, no detector)"
+    else:
+        det = f"detector `{summary['settings']['detector']}`, modality `{modality}`"
     lines = [
         f"**{p['policy']}** ({p['kind']}), {det}, variant `{summary['settings']['variant']}`, "
         f"seeds {summary['settings']['seeds'][0]}-{summary['settings']['seeds'][1]}, openmoo {summary['code_version']}",

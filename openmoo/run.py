@@ -3,6 +3,8 @@
     from openmoo.run import run_instruction
     result = run_instruction("pick purple eggplant", seed=0, video="out/run.mp4")
     result["success"], result["reason"]
+    run_instruction("pick purple eggplant", image_queries=["eggplant.png"])   # say which object with a crop
+    run_instruction("pick purple eggplant", clicks=[(x, y)])                   # ... or a pixel of the first frame
 
 The scene holds the named objects plus 2-4 distractors; the episode itself is
 :func:`openmoo.episode.run_episode` (the detector once on the first frame for the policies that
@@ -10,6 +12,13 @@ read a mask, its boxes as the mask's dots, the policy until its terminate token 
 limit, the skill's success predicate for the verdict). Policies: ``moo`` (the shipped MOO policy,
 the default), ``rt1``, ``vima_like``, a checkpoint folder, or ``expert`` (the scripted oracle,
 which reads privileged state and needs no detector).
+
+The instruction's objects build the scene and judge success. A policy that reads a mask is told
+which objects they are by their descriptions (the default), by exemplar crops (``image_queries``,
+one per object: files or uint8 arrays, given to the detector instead of the text), or by pixels of
+the first frame (``clicks``, one (x, y) per object: the mask's dots themselves, no detector). The
+first frame of a seed is the same on every run: ``video="out/a.mp4"`` writes it as ``out/a.png``, to
+click on.
 """
 
 from __future__ import annotations
@@ -17,8 +26,11 @@ from __future__ import annotations
 import numbers
 from pathlib import Path
 
+import numpy as np
+
 from openmoo.catalog import load_catalog
-from openmoo.episode import EpisodeVideo, make_agent, run_episode
+from openmoo.episode import Click, EpisodeVideo, ImageQuery, fixed_queries, make_agent, run_episode
+from openmoo.freeform import understand
 from openmoo.instruction import InstructionError, parse
 from openmoo.sim.env import TabletopEnv
 from openmoo.video import save_png
@@ -38,10 +50,13 @@ def run_instruction(
     video: str | Path | None = None,
     video_size: int = 320,
     catalog_files: tuple[str, ...] = (),
+    image_queries: list | None = None,
+    clicks: list[tuple[float, float]] | None = None,
+    strict: bool = False,
 ) -> dict:
     if not isinstance(seed, numbers.Integral) or seed < 0:  # gymnasium raises its own, non-ValueError, error
         raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
-    ins = parse(text)
+    ins = parse(text) if strict else understand(text).instruction  # free text -> its canonical instruction
     catalog = load_catalog(catalog_files)
     specs = [catalog.get(name) for name in ins.objects]
     if len(specs) == 2 and specs[0].id == specs[1].id:  # e.g. "move red soda can near red_soda_can": one object twice
@@ -53,7 +68,13 @@ def run_instruction(
         if o.id in in_scene:
             raise ValueError(f"distractor (--scene-objects) {name!r} is {o.id}, already in the scene; a scene holds each object once")
         in_scene.add(o.id)
-    agent = make_agent(policy, detector)
+    queries = _queries(ins, policy, detector, image_queries, clicks)
+    agent = make_agent(policy, detector, None if queries is None else fixed_queries(queries))
+    if queries is not None and not agent.policy.uses_mask:
+        raise ValueError(f"the {agent.name} policy reads the full instruction, no mask: {_flag(image_queries)} needs one that reads a mask "
+                         "(moo, vima_like)")
+    if clicks:
+        _check_clicks(queries, agent.image_size)
     env = TabletopEnv(skill=ins.skill, split=_split_of(specs[0]), variant=variant, catalog=catalog, image_size=agent.image_size)
     options = {"objects": [s.id for s in specs]}
     if distractors:
@@ -64,11 +85,49 @@ def run_instruction(
               "success": r.success, "reason": r.reason, "steps": r.steps, "failure": r.failure, "not_found": r.not_found}
     g = r.grounding
     if g.boxes is not None:
-        result["detector"] = detector
-        result["detections"] = {n: (None if b is None else [round(float(v), 1) for v in b]) for n, b in zip(g.names, g.boxes)}
+        result["modality"], result["queries"] = g.modality, g.queries
+        if g.modality == "click":
+            result["clicks"] = {n: [q.x, q.y] for n, q in zip(g.names, queries)}
+        else:
+            result["detector"] = detector
+            result["detections"] = {n: (None if b is None else [round(float(v), 1) for v in b]) for n, b in zip(g.names, g.boxes)}
     if recorder is not None:
         if not r.not_found:  # nothing happened after the first frame: the picture says it all
             result["video"] = str(recorder.write(video, r))
         result["first_frame"] = str(save_png(Path(video).with_suffix(".png"), recorder.first_frame(r)))
     env.close()
     return result
+
+
+def _queries(ins, policy: str, detector: str, image_queries: list | None, clicks: list | None) -> list | None:
+    """The instruction's objects as exemplar crops or clicks (None: their descriptions), checked
+    against the instruction and the policy before anything is loaded or built."""
+    if not image_queries and not clicks:
+        return None
+    if image_queries and clicks:
+        raise ValueError("give the objects as image queries (--image-query) or as clicks (--click), not both")
+    flag, given = _flag(image_queries), image_queries or clicks
+    if len(given) != len(ins.objects):
+        raise ValueError(f"{ins.text!r} names {len(ins.objects)} object(s) ({', '.join(ins.objects)}); give {flag} once for each, "
+                         f"in that order (got {len(given)})")
+    if policy == "expert":
+        raise ValueError(f"the expert reads privileged state, not a mask: {flag} needs a policy that reads one (moo, vima_like)")
+    if detector == "none":
+        raise ValueError(f"{flag} makes the mask; --detector none is the no-mask control: choose one")
+    if clicks:
+        return [Click(float(x), float(y)) for x, y in clicks]
+    if detector == "oracle":
+        raise ValueError("--image-query needs a learned detector (e.g. miniowl); the oracle resolves text queries only")
+    return [q if isinstance(q, ImageQuery) else ImageQuery(q, "array") if isinstance(q, np.ndarray) else ImageQuery.from_file(q)
+            for q in image_queries]
+
+
+def _flag(image_queries) -> str:
+    return "--image-query" if image_queries else "--click"
+
+
+def _check_clicks(clicks: list[Click], image_size: int) -> None:
+    for c in clicks:
+        if not (0 <= c.x < image_size and 0 <= c.y < image_size):
+            raise ValueError(f"--click {c.x:g},{c.y:g} is outside the {image_size} x {image_size} first frame: "
+                             f"x and y are pixels from its top-left corner, 0 to {image_size - 1}")

@@ -69,6 +69,12 @@ def main() -> int:
             ok, note = False, f"exited {proc.returncode} before the kill: {err.strip().splitlines()[-1:] }"
         try:
             checkpoint.finish(run)
+            if not (run / "config.json").exists() and not (run / "train_state.pt").exists() and reached < args.save_every:
+                # killed before the first save: the next piece starts over, losing less than one interval
+                rows.append((i + 1, start, reached, 0, "ok", "before the first save"))
+                print(f"kill {i + 1:3d}: killed at step {reached} before the first save: ok (starts over)", flush=True)
+                start, before = 0, reached
+                continue
             meta = json.loads((run / "config.json").read_text())
             import torch
 
@@ -82,9 +88,9 @@ def main() -> int:
             ok, note, step = False, f"unreadable checkpoint: {e}", -1
         failures += not ok
         rows.append((i + 1, start, reached, step, "ok" if ok else "FAIL", note))
-        start, before = max(step, 0), reached
         print(f"kill {i + 1:3d}: resumed from {start:5d}, reached {reached:5d}, checkpoint {step:5d}  {'ok' if ok else 'FAIL ' + note}",
               flush=True)
+        start, before = max(step, 0), reached
     lost = [r[2] - r[3] for r in rows if r[3] >= 0]
     print(f"\n{args.kills} kills, {args.kills - failures} clean resumes, {failures} failures; steps lost per kill: "
           f"max {max(lost) if lost else '-'}, mean {np.mean(lost) if lost else float('nan'):.1f} (save interval {args.save_every})")

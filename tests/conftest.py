@@ -22,3 +22,12 @@ def blind_detector():
     yield "blind"
     DETECTORS.pop("blind")
     _CACHE.pop("blind", None)
+
+
+try:  # fuzz tests draw the same examples on every run: a CI verdict does not depend on luck
+    from hypothesis import settings
+
+    settings.register_profile("openmoo", derandomize=True, database=None)
+    settings.load_profile("openmoo")
+except ImportError:
+    pass

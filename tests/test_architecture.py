@@ -23,23 +23,25 @@ ALLOWED = {
     "text": set(),
     "checkpoint": set(),
     "catalog": {"instruction"},
+    "freeform": {"instruction", "text"},
     "sim": {"action", "camera", "instruction", "catalog"},
     "policy": {"action", "camera", "instruction", "mask", "text", "checkpoint"},
     "detect": {"instruction", "text", "checkpoint", "mask"},
     "detect.training": {"argtypes", "detect", "instruction", "text", "checkpoint", "mask", "catalog", "sim"},
     "episode": {"action", "instruction", "mask", "video", "sim", "detect", "policy"},
-    "data": {"action", "instruction", "catalog", "sim", "episode"},
+    "data": {"action", "instruction", "catalog", "sim", "episode", "mask"},
     "windows": {"data", "instruction", "mask", "detect", "policy", "text"},
     "reports": set(),
     "train": {"argtypes", "checkpoint", "data", "policy", "windows", "reports", "instruction", "text"},
     "evaluate": {"catalog", "checkpoint", "episode", "reports", "sim", "policy"},
-    "run": {"catalog", "episode", "instruction", "sim", "video"},
+    "run": {"catalog", "episode", "freeform", "instruction", "sim", "video"},
     "bench_expert": {"episode", "sim"},
     "cli": None,  # the command line may compose anything
 }
 # third-party modules a package must not load (the policy and the runtime detectors run without a simulator)
 FORBIDDEN_THIRD_PARTY = {"policy": {"mujoco", "gymnasium"}, "detect": {"mujoco", "gymnasium"}, "mask": {"mujoco", "torch"},
-                         "instruction": {"mujoco", "torch"}, "action": {"mujoco", "torch"}}
+                         "instruction": {"mujoco", "torch"}, "action": {"mujoco", "torch"},
+                         "freeform": {"mujoco", "torch", "gymnasium"}}
 
 
 def _package(path: Path) -> str:

@@ -69,17 +69,21 @@ def get_detector(name: str) -> Detector:
     return _CACHE[name]
 
 
-def first_frame_boxes(detector: str | Detector, rgb, names: list[str], seg=None) -> list:
-    """Best box per named object in the first frame (None where not found), the paper's prompt form.
-    ``detector="oracle"`` reads ``seg`` (object i of the instruction = segmentation index i)."""
+def first_frame_boxes(detector: str | Detector, rgb, queries: list[str | ImageQuery], seg=None) -> list:
+    """Best box per query in the first frame (None where not found): object descriptions (asked in
+    the paper's prompt form) or exemplar crops (:class:`ImageQuery`), in one detector call.
+    ``detector="oracle"`` reads ``seg`` (object i of the instruction = segmentation index i) and
+    takes descriptions only: it cannot tell what an exemplar shows."""
     from openmoo.instruction import detector_prompt
 
     if detector == "oracle":
         if seg is None:
             raise DetectorError("the oracle needs the segmentation image")
-        return boxes_from_segmentation(seg, list(range(len(names))))
+        if any(isinstance(q, ImageQuery) for q in queries):
+            raise DetectorError("the oracle resolves text queries only; image queries need a learned detector (miniowl, owlvit, owlv2)")
+        return boxes_from_segmentation(seg, list(range(len(queries))))
     det = get_detector(detector) if isinstance(detector, str) else detector
-    results = det.detect(rgb, [detector_prompt(n) for n in names])
+    results = det.detect(rgb, [q if isinstance(q, ImageQuery) else detector_prompt(q) for q in queries])
     return [r.best.box_xyxy if r.found else None for r in results]
 
 

@@ -12,6 +12,7 @@ never silently becomes empty).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Protocol, Union
 
 import numpy as np
@@ -20,12 +21,36 @@ MAX_QUERY_CHARS = 120
 PROMPT_PREFIX = "An image of a "
 
 
+MIN_EXEMPLAR_PX, MAX_EXEMPLAR_PX = 4, 2048  # an exemplar file's sides: a few pixels of object at least, no photo mosaic
+
+
 @dataclass(frozen=True)
 class ImageQuery:
     """An exemplar crop of the object (uint8 h x w x 3), e.g. from another scene: the paper's image-query modality."""
 
     image: np.ndarray
     name: str = "image query"
+
+    @classmethod
+    def from_file(cls, path: str | Path) -> ImageQuery:
+        """An exemplar from an image file (PNG, JPEG, ...), named after the file; transparent pixels
+        become the neutral grey the detector pastes exemplars on. Errors name the file."""
+        from PIL import Image
+
+        p = Path(path)
+        try:
+            with Image.open(p) as im:
+                if not all(MIN_EXEMPLAR_PX <= side <= MAX_EXEMPLAR_PX for side in im.size):
+                    raise DetectorError(f"{str(p)!r} is {im.size[0]} x {im.size[1]} pixels; an exemplar crop has sides of "
+                                        f"{MIN_EXEMPLAR_PX} to {MAX_EXEMPLAR_PX} pixels (crop the image to the object)")
+                im = im.convert("RGBA")
+                grey = Image.new("RGBA", im.size, (128, 128, 128, 255))
+                rgb = np.asarray(Image.alpha_composite(grey, im).convert("RGB"))
+        except FileNotFoundError:
+            raise DetectorError(f"{str(p)!r}: no such file") from None
+        except OSError as e:  # PIL's UnidentifiedImageError, a folder, a truncated file
+            raise DetectorError(f"{str(p)!r} is not an image PIL can read (PNG, JPEG, ...): {e}") from None
+        return cls(np.ascontiguousarray(rgb), p.name)
 
 
 Query = Union[str, ImageQuery]

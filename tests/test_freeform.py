@@ -1,0 +1,159 @@
+"""Free-form instructions (openmoo.freeform): the task's examples, refusals, idempotence on the
+templates, a fuzz test (only InstructionError, ever), the held-out accuracy, and `moo run --strict`."""
+
+import json
+from pathlib import Path
+
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from openmoo import freeform
+from openmoo.catalog import load_catalog
+from openmoo.cli import main
+from openmoo.freeform import FUNCTION, benchmark, read_phrasings, understand
+from openmoo.instruction import EXAMPLES, TEMPLATES, InstructionError, parse
+
+DATA = Path(__file__).parent / "data"
+HELD_OUT = DATA / "freeform_heldout.tsv"
+# Measured when the parser was finished: 199/228 = 87.3 % right, 26 refused, 3 wrong (README). The
+# first run scored 86.0 % (6 wrong); it found one bug, fixed before this measurement (trailing
+# punctuation let "Pick the orange peach." through as a template). 3 points of slack, no more.
+HELD_OUT_MIN = 0.843
+HELD_OUT_MAX_WRONG = 5  # refusing is the designed way to fail; a wrong parse is the one to avoid
+
+
+@pytest.mark.parametrize("text, canonical", [
+    ("hand me the tennis ball please", "pick tennis ball"),
+    ("set the cucumber beside the plate", "move cucumber near plate"),
+    ("push the bottle so it falls", "knock bottle over"),
+    ("make the can stand", "place can upright"),
+    ("the orange goes in the bin", "place orange into bin"),
+    ("could you put the red apple in the white bowl?", "place red apple into white bowl"),
+    ("Pick up the red soda can.", "pick red soda can"),  # fits "pick {0}" only with the object 'red soda can.'
+    ("fill the white basket with the purple rubber ball", "place purple rubber ball into white basket"),  # objects swapped
+    ("Pick up the green pineapple and drop it into the blue bin", "place green pineapple into blue bin"),
+])
+def test_the_examples(text, canonical):
+    u = understand(text)
+    assert u.instruction == parse(canonical) and u.text == canonical
+    assert freeform.THRESHOLD <= u.confidence <= 1.0 + 1e-6 and u.verb_phrase and u.matched
+    assert str(u).startswith(f"understood: {canonical} (")
+
+
+@pytest.mark.parametrize("text, why", [
+    ("sing a song", "not close enough"),
+    ("", "names no object"),
+    ("the the the", "names no object"),
+    ("knock it over", "names no object"),
+    ("move the red mug", "needs a second object"),
+    ("pick up the apple and the banana", "between them nothing"),
+    ("move the apple away from the bowl", "'away from', which no skill has"),
+    ("wash the green mug in the white bowl", "not close enough"),
+])
+def test_refusals_say_what_was_understood(text, why):
+    with pytest.raises(InstructionError) as e:
+        understand(text)
+    msg = str(e.value)
+    assert why in msg and "Understood:" in msg
+    assert "matches none of the templates" in msg and "place {0} into {1}" in msg  # the templates, to rephrase
+
+
+def test_threshold_is_what_refuses():
+    """The same sentence is accepted or refused by the threshold alone: the confidence is real."""
+    u = understand("shove over the white candle")
+    assert u.skill == "knock_over" and u.confidence < 1.0
+    with pytest.raises(InstructionError, match="threshold"):
+        understand("shove over the white candle", threshold=u.confidence + 0.01)
+
+
+def _no_encoder(monkeypatch):
+    def refuse():
+        raise AssertionError("a template must not load the text encoder")
+
+    monkeypatch.setattr("openmoo.text.TextEncoder.shared", refuse)
+
+
+@pytest.mark.parametrize("skill", list(TEMPLATES))
+def test_templates_parse_as_the_strict_parser_does(skill, monkeypatch):
+    _no_encoder(monkeypatch)
+    names = [o.name for o in load_catalog(())]
+    texts = [EXAMPLES[skill], "  " + EXAMPLES[skill].upper() + " ", TEMPLATES[skill].format(*(f"the {n}" for n in names[:2]))]
+    texts += [TEMPLATES[skill].format(a, b) for a, b in zip(names, names[1:] + names[:1])]
+    for t in texts:
+        u = understand(t)
+        assert u.instruction == parse(t) and u.confidence == 1.0 and u.verb_phrase == "", t
+
+
+def test_a_template_with_instruction_words_in_its_object_is_read_as_free_text():
+    # "pick {0}" fits with object 'brown potato up'; the free-text reading is the one meant
+    assert parse("pick the brown potato up").objects == ("brown potato up",)
+    assert understand("pick the brown potato up").text == "pick brown potato"
+
+
+def test_import_loads_no_model():
+    import subprocess
+    import sys
+
+    code = ("import sys, openmoo.freeform as f; f.understand('pick red soda can'); "
+            "print(sorted(m for m in ('torch', 'transformers', 'mujoco') if m in sys.modules))")
+    assert subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip() == "[]"
+
+
+_WORDS = sorted(FUNCTION | {"red", "apple", "bowl", "soda", "can", "tennis", "ball", "table", "side", "please", "could", "you"})
+_SENTENCES = st.lists(st.sampled_from(_WORDS + ["?", ",", "'s", "!", "the"]), max_size=12).map(" ".join)
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.one_of(st.text(max_size=60), _SENTENCES))
+def test_any_string_is_understood_or_refused(text):
+    """Only InstructionError, ever; what is understood has objects and reads back the same."""
+    try:
+        u = understand(text)
+    except InstructionError:
+        return
+    assert u.skill in TEMPLATES and all(o.strip() for o in u.objects)
+    assert understand(u.text).instruction == u.instruction == parse(u.text)
+
+
+def test_the_tuning_phrasings_all_read_right():
+    """The development set (its REFUSE lines included): a regression check, not an accuracy estimate."""
+    b = benchmark(DATA / "freeform_tuning.tsv")
+    assert not b.refused and not b.wrong, (b.refused, b.wrong)
+
+
+def test_held_out_accuracy():
+    """tests/data/freeform_heldout.tsv was written before the parser and never tuned on (its header)."""
+    rows = read_phrasings(HELD_OUT)
+    assert len(rows) >= 200 and all(parse(expected).text == expected for _, expected in rows)
+    b = benchmark(HELD_OUT)
+    assert b.accuracy >= HELD_OUT_MIN and len(b.wrong) <= HELD_OUT_MAX_WRONG, (b.accuracy, b.refused, b.wrong)
+    # every right free-form reading reads back to itself (idempotence on the parser's own output)
+    for text, canonical in b.right[:40]:
+        assert understand(canonical).text == canonical
+
+
+def test_held_out_test_can_fail():
+    """A parser that refuses everything off-template scores below the bar: the bar is not vacuous."""
+    assert benchmark(HELD_OUT, threshold=1.01).accuracy < HELD_OUT_MIN
+
+
+def test_run_strict_refuses_free_text(capsys):
+    assert main(["run", "--strict", "hand me the red soda can please", "--policy", "expert"]) == 2
+    err = capsys.readouterr().err
+    assert "matches none of the templates" in err and "understood" not in err
+
+
+def test_run_api_strict_refuses_before_building_anything():
+    from openmoo.run import run_instruction
+
+    with pytest.raises(InstructionError, match="matches none of the templates"):
+        run_instruction("hand me the red soda can please", policy="expert", strict=True)
+
+
+def test_run_free_text_says_what_it_understood(capsys):
+    code = main(["run", "could you please knock over the red soda can?", "--policy", "expert", "--seed", "1", "--json"])
+    out = capsys.readouterr()
+    res = json.loads(out.out)
+    assert "understood: knock red soda can over" in out.err
+    assert res["instruction"] == "knock red soda can over" and res["skill"] == "knock_over" and code == (0 if res["success"] else 1)
