@@ -4,7 +4,7 @@ os.environ.setdefault("HF_HUB_OFFLINE", "1")
 os.environ.setdefault("MUJOCO_GL", "egl")
 os.environ.setdefault("LP_NUM_THREADS", "1")
 
-import pytest  # noqa: E402
+import pytest
 
 
 @pytest.fixture
@@ -31,3 +31,18 @@ try:  # fuzz tests draw the same examples on every run: a CI verdict does not de
     settings.load_profile("openmoo")
 except ImportError:
     pass
+
+
+@pytest.fixture
+def moo(capsys):
+    """`moo ARGV` in this process: (exit code, stderr); argparse's own exits count as exit codes."""
+    from openmoo.cli import main
+
+    def run(argv: list[str]) -> tuple[int, str]:
+        try:
+            code = main(argv)
+        except SystemExit as e:
+            code = e.code
+        return code, capsys.readouterr().err
+
+    return run

@@ -45,15 +45,6 @@ def _dots(mask) -> dict:
     return {(int(r), int(c)): float(mask[r, c]) for r, c in zip(*np.nonzero(mask))}
 
 
-def _moo(argv, capsys) -> tuple[int, str]:
-    """Exit code and stderr of `moo ARGV` (argparse exits; the commands return)."""
-    try:
-        code = main(argv)
-    except SystemExit as e:
-        code = e.code
-    return code, capsys.readouterr().err
-
-
 # ------------------------------------------------------------------ image queries
 def test_an_exemplar_from_another_scene_finds_the_object_with_the_shipped_miniowl(tmp_path, monkeypatch):
     env = TabletopEnv(skill="pick", split="train")
@@ -101,7 +92,7 @@ def test_clicking_the_ground_truth_box_centres_gives_the_oracles_mask():
 
 
 # ------------------------------------------------------------------ `moo run`
-def test_moo_run_refuses_bad_image_queries_and_clicks_naming_the_flag(tmp_path, capsys, tiny_ckpt):
+def test_moo_run_refuses_bad_image_queries_and_clicks_naming_the_flag(tmp_path, tiny_ckpt, moo):
     notes, dot = tmp_path / "notes.txt", tmp_path / "dot.png"
     notes.write_text("not a picture")
     Image.new("RGB", (2, 2)).save(dot)
@@ -119,9 +110,9 @@ def test_moo_run_refuses_bad_image_queries_and_clicks_naming_the_flag(tmp_path, 
     ]
     Image.new("RGB", (12, 10), (200, 30, 30)).save(tmp_path / "exq.png")
     for extra, message in cases:
-        code, err = _moo(run + extra, capsys)
+        code, err = moo(run + extra)
         assert code == 2 and message in err, (extra, err)
-    code, err = _moo(["run", "pick red soda can", "--policy", "expert", "--click", "4,5"], capsys)
+    code, err = moo(["run", "pick red soda can", "--policy", "expert", "--click", "4,5"])
     assert code == 2 and "the expert reads privileged state, not a mask" in err, err
 
 
@@ -143,7 +134,7 @@ def test_moo_run_with_an_image_query_and_with_a_click(tmp_path, capsys, tiny_ckp
 
 # ------------------------------------------------------------------ `moo eval --modality`
 @pytest.mark.parametrize("modality", ["image", "click"])
-def test_moo_eval_records_the_modality_and_refuses_to_resume_with_another(tmp_path, capsys, tiny_ckpt, modality):
+def test_moo_eval_records_the_modality_and_refuses_to_resume_with_another(tmp_path, capsys, tiny_ckpt, modality, moo):
     out = tmp_path / "ev"
     args = ["eval", "--policy", str(tiny_ckpt), "--skills", "pick", "--splits", "seen", "--episodes", "1", "--videos", "0",
             "--out", str(out), "--modality", modality]
@@ -157,13 +148,13 @@ def test_moo_eval_records_the_modality_and_refuses_to_resume_with_another(tmp_pa
     assert (len(list((folder / "exemplars").glob("*.png"))) == 1) == (modality == "image")
     capsys.readouterr()
     other = "click" if modality == "image" else "text"
-    code, err = _moo(args[:-1] + [other], capsys)
+    code, err = moo(args[:-1] + [other])
     assert code == 2 and f"modality {modality!r} now {other!r}" in err, err
 
 
-def test_moo_eval_modality_needs_a_policy_that_reads_a_mask(tmp_path, capsys):
-    code, err = _moo(["eval", "--policy", "expert", "--modality", "click", "--out", str(tmp_path / "ev")], capsys)
+def test_moo_eval_modality_needs_a_policy_that_reads_a_mask(tmp_path, moo):
+    code, err = moo(["eval", "--policy", "expert", "--modality", "click", "--out", str(tmp_path / "ev")])
     assert code == 2 and "modality click names the objects through the mask; expert" in err, err
-    code, err = _moo(["eval", "--policy", "expert", "--modality", "voice", "--out", str(tmp_path / "ev")], capsys)
+    code, err = moo(["eval", "--policy", "expert", "--modality", "voice", "--out", str(tmp_path / "ev")])
     assert code == 2 and "argument --modality: invalid choice: 'voice'" in err, err
     assert not (tmp_path / "ev").exists()

@@ -183,15 +183,6 @@ def test_empty_instruction_is_refused():
 
 
 # ------------------------------------------------------------------ C. command-line arguments
-def _moo(argv, capsys) -> tuple[int, str]:
-    """Exit code and stderr of `moo ARGV` (argparse exits; the commands return)."""
-    try:
-        code = main(argv)
-    except SystemExit as e:
-        code = e.code
-    return code, capsys.readouterr().err
-
-
 SEEDED = {
     "run": ["run", "pick red soda can", "--policy", "expert"],
     "collect": ["collect", "--out", "{out}", "--episodes", "1"],
@@ -203,9 +194,9 @@ SEEDED = {
 
 @pytest.mark.parametrize("command", list(SEEDED))
 @pytest.mark.parametrize("seed", [["--seed", "-1"], ["--seed=-7"], ["--seed", "two"]])
-def test_negative_seed_is_refused_naming_the_flag(tmp_path, capsys, command, seed):
+def test_negative_seed_is_refused_naming_the_flag(tmp_path, command, seed, moo):
     out = tmp_path / "out"
-    code, err = _moo([a.format(out=out) for a in SEEDED[command]] + seed, capsys)
+    code, err = moo([a.format(out=out) for a in SEEDED[command]] + seed)
     assert code == 2
     assert f"moo {command}: error: argument --seed: expected a non-negative integer (0, 1, 2, ...), got '" in err, err
     assert not out.exists()  # refused before anything ran
@@ -216,19 +207,19 @@ def test_a_good_seed_still_parses():
     assert build_parser().parse_args(["eval", "--policy", "expert"]).seed == 2_000_000
 
 
-def test_empty_query_is_refused_naming_the_argument(tmp_path, capsys):
-    code, err = _moo(["run", ""], capsys)
+def test_empty_query_is_refused_naming_the_argument(tmp_path, moo):
+    code, err = moo(["run", ""])
     assert code == 2 and "moo run: error: argument instruction: empty; give one such as 'pick red soda can'" in err, err
-    code, err = _moo(["detect", str(tmp_path / "f.png"), "red soda can", "  "], capsys)
+    code, err = moo(["detect", str(tmp_path / "f.png"), "red soda can", "  "])
     assert code == 2 and "moo detect: error: argument descriptions: empty; give one such as 'red soda can'" in err, err
 
 
-def test_detect_on_a_file_that_is_not_an_image(tmp_path, capsys):
+def test_detect_on_a_file_that_is_not_an_image(tmp_path, moo):
     notes = tmp_path / "notes.txt"
     notes.write_text("not a picture")
-    code, err = _moo(["detect", str(notes), "red soda can"], capsys)
+    code, err = moo(["detect", str(notes), "red soda can"])
     assert code == 2 and f"moo detect: error: image '{notes}' is not an image PIL can read (PNG, JPEG, ...)" in err, err
-    code, err = _moo(["detect", str(tmp_path / "missing.png"), "red soda can"], capsys)
+    code, err = moo(["detect", str(tmp_path / "missing.png"), "red soda can"])
     assert code == 2 and f"image '{tmp_path / 'missing.png'}': no such file" in err, err
 
 
