@@ -7,26 +7,24 @@ import argparse
 import math
 
 
-def non_negative_int(text: str) -> int:
-    """--seed and the like: numpy and gymnasium take only seeds >= 0."""
+def _int_at_least(text: str, low: int, expected: str) -> int:
     try:
         value = int(text)
     except ValueError:
         value = None
-    if value is None or value < 0:
-        raise argparse.ArgumentTypeError(f"expected a non-negative integer (0, 1, 2, ...), got {text!r}")
+    if value is None or value < low:
+        raise argparse.ArgumentTypeError(f"expected {expected}, got {text!r}")
     return value
+
+
+def non_negative_int(text: str) -> int:
+    """--seed and the like: numpy and gymnasium take only seeds >= 0."""
+    return _int_at_least(text, 0, "a non-negative integer (0, 1, 2, ...)")
 
 
 def positive_int(text: str) -> int:
     """Counts that must be at least 1 (--history, ...)."""
-    try:
-        value = int(text)
-    except ValueError:
-        value = None
-    if value is None or value < 1:
-        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}")
-    return value
+    return _int_at_least(text, 1, "a whole number >= 1")
 
 
 def non_empty(example: str):

@@ -133,9 +133,9 @@ def _weights(ref: str) -> str | None:
     if ref == "expert":
         return None
     from openmoo.checkpoint import weights_digest
-    from openmoo.policy import WEIGHTS, shipped_policies
+    from openmoo.policy import policy_folder
 
-    return weights_digest(WEIGHTS / ref if ref in shipped_policies() else ref)
+    return weights_digest(policy_folder(ref))
 
 
 def describe_policy(ref: str) -> dict:

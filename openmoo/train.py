@@ -231,9 +231,9 @@ MODEL_FLAGS = {"policy": "moo", "preset": "moo-cpu", "history": 6, "gripper_toke
 def _start(args, out: Path, device: str):
     """The policy, the step and the optimiser state to start from: a fresh model, or with
     ``--resume`` the run's last checkpoint (the model flags checked against it)."""
-    from openmoo.checkpoint import CONFIG, finish, member
+    from openmoo.checkpoint import COMMIT, CONFIG, finish, member
 
-    exists = (out / CONFIG).exists() or (out / STATE).exists() or (out / "checkpoint.commit").exists()
+    exists = (out / CONFIG).exists() or (out / STATE).exists() or (out / COMMIT).exists()
     if exists and not args.resume and not args.overwrite:
         raise TrainingError(f"{out} already holds a training run: add --resume to continue it, --overwrite to start it over, "
                             "or choose another --out")

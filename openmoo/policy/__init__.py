@@ -114,16 +114,21 @@ def load_policy(folder: str | Path, device: str = "cpu") -> TokenPolicy:
     return policy.to(device).eval()
 
 
+def policy_folder(ref: str | Path) -> Path:
+    """The weights folder of a shipped policy by name (moo, rt1, vima_like), or ``ref`` itself."""
+    return WEIGHTS / str(ref) if str(ref) in shipped_policies() else Path(ref)
+
+
 def load_named(ref: str | Path, device: str = "cpu") -> TokenPolicy:
     """A shipped policy by name (moo, rt1, vima_like) or a checkpoint folder."""
     ref = str(ref)
+    folder = policy_folder(ref)
     if ref in shipped_policies():
-        folder = WEIGHTS / ref
         if not (folder / "model.safetensors").exists():
             raise CheckpointError(f"the shipped {ref} policy is not in this installation ({folder} is missing); train one with `moo train`")
         return load_policy(folder, device)
-    if Path(ref).is_dir():
-        return load_policy(ref, device)
+    if folder.is_dir():
+        return load_policy(folder, device)
     raise CheckpointError(f"{ref!r} is neither a shipped policy ({', '.join(shipped_policies())}, or expert where allowed) nor a checkpoint folder")
 
 
@@ -136,6 +141,7 @@ __all__ = [
     "load_named",
     "load_policy",
     "make_policy",
+    "policy_folder",
     "preset",
     "register_policy",
     "save_policy",
