@@ -94,7 +94,7 @@ def train(args: argparse.Namespace) -> Path:
 
         dist.barrier()
     source = WindowSource([str(d.root) for d in datasets], cfg.history, masks, langs, args.seed + 1000 * rank + step, args.augment,
-                          shares=args.data_share)
+                          shares=args.data_share, chunk=cfg.chunk)
     loader = torch.utils.data.DataLoader(source, batch_size=args.batch, num_workers=args.loader_workers)
     metrics_path = out / "metrics.csv"
     columns = TRAIN_COLUMNS + (val_columns(val) if val is not None else [])
@@ -225,7 +225,7 @@ class TrainingError(RuntimeError):
 
 STATE = "train_state.pt"
 # the flags that define the model; on --resume they must agree with the checkpoint (or be left out)
-MODEL_FLAGS = {"policy": "moo", "preset": "moo-cpu", "history": 6, "gripper_token": False}
+MODEL_FLAGS = {"policy": "moo", "preset": "moo-cpu", "history": 6, "gripper_token": False, "chunk": 1}
 
 
 def _start(args, out: Path, device: str):
@@ -246,7 +246,8 @@ def _start(args, out: Path, device: str):
         for flag, default in MODEL_FLAGS.items():
             if getattr(args, flag) is None:
                 setattr(args, flag, default)
-        policy = make_policy(preset(args.preset, args.policy, history=args.history, gripper_token=args.gripper_token)).to(device)
+        policy = make_policy(preset(args.preset, args.policy, history=args.history, gripper_token=args.gripper_token,
+                                    chunk=args.chunk)).to(device)
         return policy, 0, None
     finish(out)  # a save killed after it committed is completed, one killed before is discarded
     policy = load_policy(out, device).train()
@@ -277,7 +278,10 @@ def _check_flags(args, policy, out: Path) -> None:
         wrong.append(f"--history {given['history']} (the run has {cfg.history})")
     if given.get("gripper_token") and not cfg.gripper_token:
         wrong.append("--gripper-token (the run has none)")
-    if "preset" in given and preset(given["preset"], cfg.kind, history=cfg.history, gripper_token=cfg.gripper_token).to_dict() != cfg.to_dict():
+    if given.get("chunk", cfg.chunk) != cfg.chunk:
+        wrong.append(f"--chunk {given['chunk']} (the run has {cfg.chunk})")
+    if "preset" in given and preset(given["preset"], cfg.kind, history=cfg.history, gripper_token=cfg.gripper_token,
+                                    chunk=cfg.chunk).to_dict() != cfg.to_dict():
         wrong.append(f"--preset {given['preset']} (the run's architecture differs from it)")
     trained_with = policy.meta.get("detector")
     if policy.uses_mask and trained_with and args.detector != trained_with:
@@ -286,7 +290,8 @@ def _check_flags(args, policy, out: Path) -> None:
         raise TrainingError(f"{out}: --resume continues the run as it was made, but " + "; ".join(wrong)
                             + ". Leave these flags out, or start a new run with another --out")
     for flag in MODEL_FLAGS:
-        setattr(args, flag, {"policy": cfg.kind, "history": cfg.history, "gripper_token": cfg.gripper_token}.get(flag, getattr(args, flag)))
+        setattr(args, flag, {"policy": cfg.kind, "history": cfg.history, "gripper_token": cfg.gripper_token,
+                             "chunk": cfg.chunk}.get(flag, getattr(args, flag)))
 
 
 def _save(policy, opt, step: int, out: Path, args, datasets: list[Dataset], seconds: float) -> None:
@@ -317,6 +322,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--history", type=positive_int, help="frames per window (default 6; the expert needs only the current one)")
     p.add_argument("--gripper-token", action="store_true", default=None,
                    help="add a token with the gripper projected into the image (PolicyConfig.gripper_token)")
+    p.add_argument("--chunk", type=positive_int,
+                   help="action chunking: each step also predicts the next CHUNK - 1 actions, ensembled at run time (default 1)")
     p.add_argument("--detector", default="miniowl",
                    help="masks from this detector on each first frame: a backend of `moo detect`, oracle (ground truth), "
                         "none (all-zero masks, the no-grounding control), or a miniowl weights folder")

@@ -99,13 +99,15 @@ class WindowSource(torch.utils.data.IterableDataset):
 
     Frames come from each dataset's decoded frame store (``Dataset.frame_store``), labels from
     arrays held in memory, so a window costs an index, not six PNG decodes. ``masks`` and ``langs``
-    are per episode, the datasets' episodes in order."""
+    are per episode, the datasets' episodes in order. With ``chunk`` K > 1 every frame's label is
+    its own action and the K - 1 after it, (T, K, 7), with ``action_valid`` (T, K) False past the
+    episode's end."""
 
     def __init__(self, roots: list[str], history: int, masks: list, langs: np.ndarray, seed: int, augment: bool,
-                 shares: list[float] | None = None):
+                 shares: list[float] | None = None, chunk: int = 1):
         self.roots = [roots] if isinstance(roots, str) else list(roots)
         self.history, self.masks, self.langs = history, masks, langs
-        self.seed, self.augment, self.shares = seed, augment, shares
+        self.seed, self.augment, self.shares, self.chunk = seed, augment, shares, chunk
 
     def __iter__(self):
         from openmoo.policy.tokenizer import ActionTokenizer
@@ -136,7 +138,7 @@ class WindowSource(torch.utils.data.IterableDataset):
             rgb, mask = frames[rows], self.masks[first + i]
             if self.augment:
                 rgb, mask = augment(rgb, mask, rng)
-            yield {
+            item = {
                 "rgb": torch.from_numpy(np.ascontiguousarray(rgb)),
                 "mask": torch.from_numpy(mask),
                 "lang": torch.from_numpy(self.langs[first + i]),
@@ -145,6 +147,12 @@ class WindowSource(torch.utils.data.IterableDataset):
                 "terminate": torch.from_numpy(labels["terminate"][rows]),
                 "valid": torch.from_numpy(~pad),
             }
+            if self.chunk > 1:
+                ahead = idx[:, None] + np.arange(self.chunk)  # (T, K) steps of this episode
+                length = int(offsets[i + 1] - offsets[i])
+                item["action"] = torch.from_numpy(labels["action"][offsets[i] + np.minimum(ahead, length - 1)])
+                item["action_valid"] = torch.from_numpy((ahead < length) & ~pad[:, None])
+            yield item
 
 
 def augment(rgb: np.ndarray, mask: np.ndarray, rng: np.random.Generator, shift: int = 6) -> tuple[np.ndarray, np.ndarray]:
@@ -214,7 +222,7 @@ class ValidationSet:
             if not policy.uses_mask:
                 batch.pop("mask")
             a_logits, t_logits = policy.window_logits(batch)
-            pred.append(policy.tokenizer.decode(a_logits[:, -1].argmax(-1).cpu().numpy()))
+            pred.append(policy.tokenizer.decode(a_logits[:, -1, 0].argmax(-1).cpu().numpy()))  # the step's own action
             term.append(t_logits[:, -1].argmax(-1).cpu().numpy())
         policy.train(was_training)
         rows = np.array([self.offsets[i] + t for i, t in self.pairs])

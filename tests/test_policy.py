@@ -61,7 +61,67 @@ def test_shapes_and_loss_for_every_policy(kind):
     assert tok.shape == (2, p.frame_tokens, 32)
     assert p.frame_tokens == cfg.tokens + 1 + (2 if kind == "moo" else 0)  # + proprio, + one token per mask dot (MOO)
     a_logits, t_logits = p.logits(tok[:, None].expand(2, cfg.history, -1, -1), p.memory(b.get("mask"), b["lang"]))
-    assert a_logits.shape == (2, cfg.history, 7, 256) and t_logits.shape == (2, cfg.history, 2)
+    assert a_logits.shape == (2, cfg.history, 1, 7, 256) and t_logits.shape == (2, cfg.history, 2)
+
+
+def _chunk_batch(cfg, b=2, seed=0):
+    out = batch(cfg, b, seed)
+    g = torch.Generator().manual_seed(seed + 1)
+    out["action"] = torch.randint(0, 256, (b, cfg.history, cfg.chunk, 7), generator=g)
+    out["action_valid"] = torch.ones(b, cfg.history, cfg.chunk, dtype=torch.bool)
+    out["action_valid"][0, :, 2:] = False  # the first window ends two steps after its last frame
+    return out
+
+
+def test_chunked_loss_trains_every_step_of_the_chunk_and_ignores_steps_past_the_end():
+    cfg = tiny("moo", chunk=4)
+    p = make_policy(cfg)
+    b = _chunk_batch(cfg)
+    a_logits, _ = p.window_logits(b)
+    assert a_logits.shape == (2, cfg.history, 4, 7, 256)
+    loss = p(b, label_sigma=2.0)["loss"]
+    changed = {**b, "action": b["action"].clone()}
+    changed["action"][0, :, 2:] = (changed["action"][0, :, 2:] + 100) % 256  # labels past the end are padding
+    assert torch.equal(loss, p(changed, label_sigma=2.0)["loss"])
+    changed["action"][1, :, 3] = (changed["action"][1, :, 3] + 100) % 256  # a real label three steps ahead
+    assert not torch.equal(loss, p(changed, label_sigma=2.0)["loss"])
+    b1 = batch(cfg)  # one label per frame: only the chunk's first prediction is trained
+    assert torch.isfinite(p(b1)["loss"])
+    with pytest.raises(ValueError, match="chunks of 4 actions, this policy predicts 2"):
+        make_policy(tiny("moo", chunk=2))(b)
+
+
+def test_temporal_ensembling_weights_each_chunk_by_its_age():
+    from openmoo.policy.base import TokenPolicy
+
+    k = 3
+    chunks = [np.full((k, 7), v, np.float32) + np.arange(k, dtype=np.float32)[:, None] for v in (0.0, 10.0, 20.0)]  # oldest first
+    # the current step is row 2 of the oldest, row 1 of the middle, row 0 of the newest chunk
+    rows = np.array([20.0, 11.0, 2.0])
+    w = np.exp(-0.5 * np.arange(3))
+    np.testing.assert_allclose(TokenPolicy.ensemble(chunks, 0.5), np.full(7, (rows * w).sum() / w.sum()), rtol=1e-6)
+    np.testing.assert_array_equal(TokenPolicy.ensemble(chunks, float("inf")), chunks[-1][0])
+    np.testing.assert_allclose(TokenPolicy.ensemble(chunks, 0.0), np.full(7, rows.mean()), rtol=1e-6)
+    np.testing.assert_array_equal(TokenPolicy.ensemble(chunks[:1], 0.5), chunks[0][0])
+
+
+def test_chunked_policy_acts_on_the_ensemble_and_resets_it_per_episode():
+    cfg = tiny("moo", chunk=3)
+    p, q = make_policy(cfg).eval(), make_policy(cfg).eval()
+    q.load_state_dict(p.state_dict())
+    obs = _episode(cfg, 4)
+    firsts = []
+    for _ in range(2):
+        for pol in (p, q):
+            pol.reset("pick red soda can", _mask(cfg, 10, 20), lang=LANG)
+        for k, o in enumerate(obs):
+            a, _ = p.act(o)
+            b, _ = q.act_uncached(obs[: k + 1])
+            np.testing.assert_array_equal(a, b)
+            if k == 0:
+                firsts.append(a)
+        assert len(p._chunks) == 3
+    np.testing.assert_array_equal(firsts[0], firsts[1])  # a new episode starts with no old chunks
 
 
 @pytest.mark.parametrize("name,target", [("moo-2m", 2.37e6), ("moo-10m", 10.2e6), ("moo-111m", 111e6)])
@@ -206,7 +266,7 @@ def _train_mask_task(zero_mask: bool, steps=300, seed=0):
     with torch.no_grad():
         tok = p.encode(torch.from_numpy(rgb[:, 0]), m, torch.zeros(400, 384), None)
         a_logits, _ = p.logits(tok[:, None], None)
-    pred_left = a_logits[:, 0, 0, 0] > a_logits[:, 0, 0, 255]
+    pred_left = a_logits[:, 0, 0, 0, 0] > a_logits[:, 0, 0, 0, 255]
     return float((pred_left.numpy() == left).mean())
 
 

@@ -26,13 +26,14 @@ def _train_cmd(data, out, *extra):
 @pytest.mark.parametrize("kind", ["moo", "rt1", "vima_like"])
 def test_train_writes_checkpoint_metrics_and_resumes(data, tmp_path, kind):
     out = tmp_path / kind
-    subprocess.run(_train_cmd(data, out, "--policy", kind, "--augment", "--detector", "oracle"), check=True, capture_output=True)
+    chunk = ["--chunk", "2"] if kind == "moo" else []  # MOO also with action chunking
+    subprocess.run(_train_cmd(data, out, "--policy", kind, "--augment", "--detector", "oracle", *chunk), check=True, capture_output=True)
     meta = json.loads((out / "config.json").read_text())
     assert meta["steps"] == 4 and meta["config"]["kind"] == kind and meta["dataset_episodes"] == 3
     rows = list(csv.DictReader(open(out / "metrics.csv")))
     assert [int(r["step"]) for r in rows] == [2, 4] and all(float(r["loss"]) > 0 for r in rows)
     p = load_policy(out)
-    assert p.config.history == 2
+    assert p.config.history == 2 and p.config.chunk == (2 if kind == "moo" else 1)
     subprocess.run(_train_cmd(data, out, "--policy", kind, "--resume", "--detector", "oracle") + ["--steps", "6"], check=True, capture_output=True)
     resumed = json.loads((out / "config.json").read_text())
     assert resumed["steps"] == 6 and resumed["train_seconds"] > meta["train_seconds"] >= meta["train_seconds_this_run"]
@@ -41,6 +42,32 @@ def test_train_writes_checkpoint_metrics_and_resumes(data, tmp_path, kind):
     assert [int(r["step"]) for r in rows] == [2, 4, 6]  # one row per step, none repeated by the resume
     if kind != "rt1":  # masks were computed once from the first frame and cached beside the dataset
         assert len(list((data / "detections" / "oracle-1").glob("*.json"))) == 3
+
+
+def test_chunked_windows_carry_the_next_actions_of_the_same_episode(data):
+    import numpy as np
+
+    from openmoo.data import Dataset
+    from openmoo.policy.tokenizer import ActionTokenizer
+    from openmoo.windows import WindowSource
+
+    ds = Dataset(data)
+    masks = [np.zeros((128, 128), np.float32)] * len(ds)
+    source = WindowSource([str(data)], 2, masks, np.zeros((len(ds), 384), np.float32), seed=0, augment=False, chunk=4)
+    tok = ActionTokenizer()
+    labels = [tok.encode(ds.episode(i).array("action")) for i in range(len(ds))]
+    seen_end = 0
+    for _, item in zip(range(60), source):
+        action, valid = item["action"].numpy(), item["action_valid"].numpy()
+        assert action.shape == (2, 4, 7) and valid.shape == (2, 4)
+        # the window's last frame is some step t of some episode: its chunk is that episode's t..t+3
+        hits = [(i, t) for i, lab in enumerate(labels) for t in range(len(lab))
+                if np.array_equal(lab[t], action[-1, 0]) and all(np.array_equal(lab[t + j], action[-1, j])
+                                                                 for j in range(4) if t + j < len(lab))
+                and [t + j < len(lab) for j in range(4)] == valid[-1].tolist()]
+        assert hits, "a chunk that is not the next actions of one episode"
+        seen_end += not valid[-1].all()
+    assert seen_end  # windows near an episode's end mark the steps past it
 
 
 def test_ddp_two_processes_on_gloo_with_the_detector_in_the_loop(data, tmp_path):

@@ -10,6 +10,8 @@ Paper symbol -> name here
 Batch for ``forward`` (training), B windows of T frames:
     rgb (B, T, H, W, 3) uint8, mask (B, H, W) float, lang (B, 384), proprio (B, T, 8),
     action (B, T, 7) int64 tokens, terminate (B, T) int64, valid (B, T) bool (False = padding)
+    With action chunking (``chunk`` K > 1) each frame also predicts the K - 1 actions after its own:
+    action (B, T, K, 7) and action_valid (B, T, K) bool (False past the episode's end).
 """
 
 from __future__ import annotations
@@ -58,6 +60,12 @@ class PolicyConfig:
     # pooled at its cell (MOO) plus its exact pixel position and presence (see mask_readout)
     mask_tokens: bool = True
     prompt_tokens: int = 4  # VIMA-like: tokens the mask prompt is pooled into
+    # action chunking (ACT, Diffusion Policy): each step predicts its own action and the next
+    # chunk - 1; at run time the predictions made for the current step by the last ``chunk`` steps
+    # are averaged with weights exp(-ensemble_decay * age), age 0 the newest (temporal ensembling;
+    # ensemble_decay = inf acts on the newest prediction alone). 1 = RT-1's one-step head.
+    chunk: int = 1
+    ensemble_decay: float = 0.5
     bins: int = BINS
     version: int = CHECKPOINT_VERSION
 
@@ -70,6 +78,8 @@ class PolicyConfig:
             raise ValueError(f"downsample must be >= 1 and leave a multiple of 16 pixels, got {self.downsample} for {self.image_size}")
         if self.history < 1 or self.tokens < 1 or not 1 <= self.stages <= 7:
             raise ValueError("history and tokens must be >= 1, stages in 1..7")
+        if self.chunk < 1 or not self.ensemble_decay >= 0:
+            raise ValueError(f"chunk must be >= 1 and ensemble_decay >= 0, got {self.chunk} and {self.ensemble_decay}")
         if self.transformer.width % self.transformer.heads:
             raise ValueError("transformer width must be divisible by heads")
 
@@ -157,11 +167,12 @@ class TokenPolicy(nn.Module):
         self.frame_tokens = (c.tokens + (len(MASK_VALUES) if self.frame_mask_tokens else 0) + (1 if c.use_proprio else 0)
                              + (1 if c.gripper_token else 0))
         self.transformer = FrameTransformer(c.transformer, c.history, self.frame_tokens, cross_attention=self.cross_attention)
-        self.head = ActionHead(d, ACTION_DIMS, c.bins)
+        self.head = ActionHead(d, ACTION_DIMS, c.bins, c.chunk)
         self.tokenizer = ActionTokenizer(bins=c.bins)
         self.register_buffer("rgb_mean", torch.tensor([0.485, 0.456, 0.406]).view(1, 3, 1, 1), persistent=False)
         self.register_buffer("rgb_std", torch.tensor([0.229, 0.224, 0.225]).view(1, 3, 1, 1), persistent=False)
         self._cache: deque = deque(maxlen=c.history)
+        self._chunks: deque = deque(maxlen=c.chunk)  # the last steps' decoded chunks, newest last
         self._episode: dict | None = None
 
     # ---------------------------------------------------------------- what the policy is told
@@ -216,7 +227,8 @@ class TokenPolicy(nn.Module):
     # ---------------------------------------------------------------- training
     def window_logits(self, batch: dict) -> tuple[torch.Tensor, torch.Tensor]:
         """Teacher-forced logits for a batch of windows (see the module docstring for its keys):
-        action (B, T, 7, bins) and terminate (B, T, 2), one prediction per frame of each window."""
+        action (B, T, K, 7, bins) (K = ``chunk``, index 0 the frame's own step) and terminate
+        (B, T, 2), one prediction per frame of each window."""
         rgb = batch["rgb"]
         b, t = rgb.shape[:2]
         mask = batch.get("mask")
@@ -231,17 +243,26 @@ class TokenPolicy(nn.Module):
         bins (a Gaussian of that many bins, normalised): nearby bins are nearly right, and the soft
         target lets the heads learn the shape of the action distribution faster than one-hot labels."""
         a_logits, t_logits = self.window_logits(batch)
-        b, t = batch["rgb"].shape[:2]
+        b, t, k = a_logits.shape[:3]
         valid = batch["valid"].float()
         n = valid.sum().clamp(min=1)
-        if label_sigma > 0:
-            target = soft_labels(batch["action"], self.config.bins, label_sigma)
-            a_loss = -(target * a_logits.float().log_softmax(-1)).sum(-1).mean(-1)
+        action = batch["action"]
+        if action.dim() == 3:  # one label per frame: only the chunk's first prediction is trained
+            action, a_logits = action[:, :, None], a_logits[:, :, :1]
+            a_valid = torch.ones(b, t, 1, device=valid.device)
         else:
-            a_loss = F.cross_entropy(a_logits.flatten(0, 2), batch["action"].flatten(), reduction="none").view(b, t, -1).mean(-1)
+            if action.shape[2] != k:
+                raise ValueError(f"the batch has chunks of {action.shape[2]} actions, this policy predicts {k}")
+            a_valid = batch["action_valid"].float()
+        if label_sigma > 0:
+            target = soft_labels(action, self.config.bins, label_sigma)
+            a_loss = -(target * a_logits.float().log_softmax(-1)).sum(-1).mean(-1)  # (B, T, K)
+        else:
+            a_loss = F.cross_entropy(a_logits.flatten(0, 3), action.flatten(), reduction="none").view(*action.shape).mean(-1)
+        a_loss = (a_loss * a_valid).sum(-1) / a_valid.sum(-1).clamp(min=1)  # mean over the chunk's valid steps
         t_loss = F.cross_entropy(t_logits.flatten(0, 1), batch["terminate"].flatten(), reduction="none").view(b, t)
         loss = ((a_loss + t_loss) * valid).sum() / n
-        acc = ((a_logits.argmax(-1) == batch["action"]).float().mean(-1) * valid).sum() / n
+        acc = ((a_logits[:, :, 0].argmax(-1) == action[:, :, 0]).float().mean(-1) * valid).sum() / n
         return {"loss": loss, "action_loss": (a_loss * valid).sum() / n, "terminate_loss": (t_loss * valid).sum() / n, "token_accuracy": acc}
 
     # ---------------------------------------------------------------- inference
@@ -267,6 +288,7 @@ class TokenPolicy(nn.Module):
         l_t = torch.as_tensor(lang, dtype=torch.float32, device=dev)[None]
         self._episode = {"mask": m, "lang": l_t, "memory": self.memory(m, l_t)}
         self._cache.clear()
+        self._chunks.clear()
 
     @torch.no_grad()
     def act(self, obs: dict) -> tuple[np.ndarray, bool]:
@@ -278,7 +300,8 @@ class TokenPolicy(nn.Module):
 
     @torch.no_grad()
     def act_uncached(self, history: list[dict]) -> tuple[np.ndarray, bool]:
-        """The same decision re-encoding every frame of ``history`` (for testing the cache)."""
+        """The same decision re-encoding every frame of ``history`` (for testing the cache; like
+        ``act`` it is called once per step, since the chunks it predicts are ensembled)."""
         return self._decide([self._encode_obs(o) for o in history[-self.config.history :]])
 
     def _encode_obs(self, obs: dict) -> torch.Tensor:
@@ -291,8 +314,20 @@ class TokenPolicy(nn.Module):
     def _decide(self, frames: list[torch.Tensor]) -> tuple[np.ndarray, bool]:
         frames = [frames[0]] * (self.config.history - len(frames)) + frames  # pad like training windows
         a_logits, t_logits = self.logits(torch.stack(frames)[None], self._episode["memory"])
-        tokens = a_logits[0, -1].argmax(-1).cpu().numpy()
-        return self.tokenizer.decode(tokens), bool(t_logits[0, -1].argmax().item())
+        chunk = self.tokenizer.decode(a_logits[0, -1].argmax(-1).cpu().numpy())  # (K, 7): this step and the next K - 1
+        self._chunks.append(chunk)
+        return self.ensemble(list(self._chunks), self.config.ensemble_decay), bool(t_logits[0, -1].argmax().item())
+
+    @staticmethod
+    def ensemble(chunks: list[np.ndarray], decay: float) -> np.ndarray:
+        """Temporal ensembling: ``chunks`` are the (K, 7) predictions of the last steps, oldest
+        first; the one made ``age`` steps ago predicted the current step in its row ``age``. Their
+        average weighted by exp(-decay * age) (decay = inf: the newest prediction alone)."""
+        if len(chunks) == 1 or decay == float("inf"):
+            return chunks[-1][0]
+        rows = [c[age] for age, c in enumerate(reversed(chunks)) if age < len(c)]
+        w = np.exp(-decay * np.arange(len(rows)))
+        return (np.stack(rows) * w[:, None]).sum(0).astype(np.float32) / w.sum()
 
     def num_parameters(self) -> int:
         return sum(p.numel() for p in self.parameters())

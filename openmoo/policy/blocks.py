@@ -177,14 +177,15 @@ class FrameTransformer(nn.Module):
 
 
 class ActionHead(nn.Module):
-    """Per-frame summary (B, T, D) -> action logits (B, T, 7, bins) and terminate logits (B, T, 2)."""
+    """Per-frame summary (B, T, D) -> action logits (B, T, chunk, 7, bins) (the frame's own step
+    and the chunk - 1 after it) and terminate logits (B, T, 2)."""
 
-    def __init__(self, width: int, dims: int = 7, bins: int = 256):
+    def __init__(self, width: int, dims: int = 7, bins: int = 256, chunk: int = 1):
         super().__init__()
-        self.dims, self.bins = dims, bins
-        self.action = nn.Linear(width, dims * bins)
+        self.dims, self.bins, self.chunk = dims, bins, chunk
+        self.action = nn.Linear(width, chunk * dims * bins)
         self.terminate = nn.Linear(width, 2)
 
     def forward(self, h: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         b, t, _ = h.shape
-        return self.action(h).reshape(b, t, self.dims, self.bins), self.terminate(h)
+        return self.action(h).reshape(b, t, self.chunk, self.dims, self.bins), self.terminate(h)
