@@ -93,3 +93,79 @@ def test_bad_user_catalog_is_a_clear_error(tmp_path):
     f.write_text("format: 7\n")
     with pytest.raises(CatalogError, match="format 7, expected 1"):
         load_catalog([str(f)])
+
+
+# ------------------------------------------------------------------ descriptions say nothing their object contradicts
+# The strings the catalog carried before the fix (issue 13): each must fail the check on its object.
+NONSENSE = {
+    "white_eggplant": "white purple vegetable", "black_eggplant": "black purple vegetable", "purple_eggplant": "purple purple vegetable",
+    "yellow_tomato": "yellow red tomato fruit", "red_tomato": "red red tomato fruit", "small_green_tomato": "green red tomato fruit",
+    "gray_baseball": "gray white ball with stitches", "white_baseball": "white white ball with stitches",
+    "red_strawberry": "red red berry", "white_strawberry": "white red berry", "green_avocado": "green green avocado",
+    "black_avocado": "black green avocado", "blue_plastic_bowl": "blue plastic plastic bowl", "orange_carrot": "orange orange vegetable",
+    "yellow_carrot": "yellow orange vegetable", "purple_carrot": "purple orange vegetable", "green_cucumber": "green green vegetable",
+    "light_green_cucumber": "light green green vegetable", "white_water_bottle": "blue white water bottle",
+}
+
+
+def test_every_description_fits_its_object(cat):
+    from openmoo.catalog.describe import description_problems
+    from openmoo.detect.heldout import HELDOUT_OBJECTS
+
+    problems = [p for o in cat for p in description_problems(o)]
+    assert not problems, "\n".join(problems)
+    checked = {o.id for o in cat}
+    assert set(HELDOUT_OBJECTS) <= checked  # the detector's held-out objects are catalog objects, checked too
+    user = load_catalog(["tests/data/user_catalog.yaml"])
+    assert not [p for o in user for p in description_problems(o)]
+
+
+@pytest.mark.parametrize("obj_id", sorted(NONSENSE))
+def test_the_check_catches_contradicting_and_doubled_words(cat, obj_id):
+    import dataclasses
+
+    from openmoo.catalog.describe import description_problems
+
+    o = cat.get(obj_id)
+    bad = dataclasses.replace(o, descriptions=(o.descriptions[0], NONSENSE[obj_id]))
+    assert description_problems(bad), NONSENSE[obj_id]
+
+
+def test_descriptions_are_distinct_and_colour_attributes_match_the_parts(cat):
+    from openmoo.catalog.describe import object_colours
+
+    owners = {}
+    for o in cat:
+        for d in o.descriptions:
+            owners.setdefault(d, []).append(o.id)
+        own, parts = object_colours(o)
+        if own:  # "chocolate" is a flavour, not a colour word
+            assert own & parts, (o.id, o.color, parts)  # a "red" object has a red part
+    assert not {d: ids for d, ids in owners.items() if len(ids) > 1}
+
+
+def test_training_phrasings_and_heldout_synonyms_fit_their_object_too(cat):
+    """The detector trains on template phrasings ("the cobalt soda can") and is measured on synonyms
+    ("crimson soda can"): the same check holds for them."""
+    from openmoo.catalog.describe import object_colours, text_problems
+    from openmoo.detect.heldout import synonym_queries, training_phrasings
+
+    for o in cat:
+        own, parts = object_colours(o)
+        for d in training_phrasings(o) + synonym_queries(o):
+            assert not text_problems(d, own, parts), (o.id, d, text_problems(d, own, parts))
+
+
+def test_palette_is_measured_sane_and_keeps_the_catalog_colours():
+    from openmoo.catalog.colours import BASIC, COLOUR_TERMS, PALETTE, colour_terms, families
+    from openmoo.catalog.shapes import CATALOG_COLORS, COLORS
+
+    assert len(PALETTE) >= 100 and set(CATALOG_COLORS) <= set(COLORS) and len(COLORS) == len(set(COLORS) | set(PALETTE))
+    for name, (hexcode, fams) in PALETTE.items():
+        assert len(hexcode) == 7 and fams and set(fams) <= set(BASIC), name
+        assert all(0 <= v <= 1 for v in COLORS[name])
+    assert COLORS["red"] == (0.85, 0.08, 0.08)  # the shipped detector was trained on these renders
+    assert COLORS["teal"] == (0.0078, 0.5765, 0.5255)  # xkcd #029386
+    assert families("navy") == {"blue"} and families("dark_green") == {"green"} and "grey" in COLOUR_TERMS
+    assert colour_terms("light blue cup with a red lid") == ["light blue", "red"]
+    assert colour_terms("orange") == ["orange"] and colour_terms("big pot in plum") == []  # a last word is the noun

@@ -187,7 +187,7 @@ categories:
       knock_over: [target]
   carrot:
     noun: carrot
-    synonyms: [orange vegetable, root vegetable]
+    synonyms: [garden carrot, root vegetable]
     builder: rod
     params: {length: 0.14, r: 0.016, taper: 0.5, end: leaves}
     mass: 0.05
@@ -197,7 +197,7 @@ categories:
       move_near: [target, reference]
   cucumber:
     noun: cucumber
-    synonyms: [green vegetable, long cucumber]
+    synonyms: [garden cucumber, long cucumber]
     builder: rod
     params: {length: 0.15, r: 0.018, end: cap, end_color: lime}
     mass: 0.1
@@ -250,7 +250,7 @@ categories:
       place_into: [target]
   tomato:
     noun: tomato
-    synonyms: [ripe tomato, red tomato fruit]
+    synonyms: [ripe tomato, tomato fruit]
     builder: fruit
     params: {r: 0.03, squash: 0.8, stem: green}
     mass: 0.08
@@ -376,7 +376,7 @@ categories:
       place_into: [target]
   baseball:
     noun: baseball
-    synonyms: [base ball, white ball with stitches]
+    synonyms: [base ball, ball with red stitches]
     builder: ball
     params: {r: 0.032, seam: red}
     mass: 0.07
@@ -387,7 +387,7 @@ categories:
       place_into: [target]
   eggplant:
     noun: eggplant
-    synonyms: [aubergine, purple vegetable]
+    synonyms: [aubergine, vegetable with a green stem]
     builder: capsule_veg
     params: {}
     mass: 0.12
@@ -421,7 +421,7 @@ categories:
       place_upright: [target]
   strawberry:
     noun: strawberry
-    synonyms: [berry, red berry]
+    synonyms: [berry, berry with yellow seeds]
     builder: strawberry
     params: {}
     mass: 0.03
@@ -464,7 +464,7 @@ categories:
       place_into: [container]
   avocado:
     noun: avocado
-    synonyms: [avocado fruit, green avocado]
+    synonyms: [avocado fruit, avocado with a brown stem]
     builder: pear
     params: {r: 0.028}
     mass: 0.1
@@ -543,7 +543,7 @@ objects:
   - {id: pink_soap_bottle, name: pink soap bottle, category: soap_bottle, color: pink, size: medium, split: diverse, eval_seen: true, look: {color: pink, cap: white}, descriptions: [pink soap bottle, pink bottle of soap, pink hand soap]}
   - {id: blue_soap_bottle, name: blue soap bottle, category: soap_bottle, color: blue, size: medium, split: diverse, look: {color: blue, cap: white}, descriptions: [blue soap bottle, blue bottle of soap, blue hand soap]}
   - {id: purple_soap_bottle, name: purple soap bottle, category: soap_bottle, color: purple, size: medium, split: unseen_object, look: {color: purple, cap: white}, descriptions: [purple soap bottle, purple bottle of soap, purple hand soap]}
-  - {id: blue_plastic_bowl, name: blue plastic bowl, category: bowl, color: blue plastic, size: medium, split: core, eval_seen: true, look: {color: blue}, descriptions: [blue plastic bowl, blue plastic dish bowl, blue plastic plastic bowl]}
+  - {id: blue_plastic_bowl, name: blue plastic bowl, category: bowl, color: blue plastic, size: medium, split: core, eval_seen: true, look: {color: blue}, descriptions: [blue plastic bowl, blue plastic dish bowl, blue bowl made of plastic]}
   - {id: white_bowl, name: white bowl, category: bowl, color: white, size: medium, split: core, eval_seen: true, look: {color: white, inner: cream}, descriptions: [white bowl, white dish bowl, white plastic bowl]}
   - {id: red_bowl, name: red bowl, category: bowl, color: red, size: medium, split: diverse, eval_seen: true, look: {color: red}, descriptions: [red bowl, red dish bowl, red plastic bowl]}
   - {id: green_bowl, name: green bowl, category: bowl, color: green, size: medium, split: unseen_object, look: {color: green}, descriptions: [green bowl, green dish bowl, green plastic bowl]}
@@ -557,7 +557,7 @@ objects:
   - {id: orange, name: orange, category: orange_fruit, color: orange, size: medium, split: core, eval_seen: true, look: {color: orange}, descriptions: [orange, orange fruit, citrus fruit]}
   - {id: small_orange, name: small orange, category: orange_fruit, color: orange, size: small, split: diverse, look: {color: orange}, descriptions: [small orange, small orange fruit, small citrus fruit]}
   - {id: yellow_banana, name: yellow banana, category: banana, color: yellow, size: medium, split: core, eval_seen: true, look: {color: yellow}, descriptions: [yellow banana, yellow banana fruit, yellow ripe banana]}
-  - {id: green_banana, name: green banana, category: banana, color: green, size: medium, split: diverse, eval_seen: true, look: {color: lime, tip: dark_green}, descriptions: [green banana, green banana fruit, green ripe banana]}
+  - {id: green_banana, name: green banana, category: banana, color: green, size: medium, split: diverse, eval_seen: true, look: {color: lime, tip: dark_green}, descriptions: [green banana, green banana fruit, green unripe banana]}
   - {id: brown_banana, name: brown banana, category: banana, color: brown, size: medium, split: diverse, look: {color: tan, tip: brown}, descriptions: [brown banana, brown banana fruit, brown ripe banana]}
   - {id: green_tennis_ball, name: green tennis ball, category: tennis_ball, color: green, size: medium, split: core, eval_seen: true, look: {color: lime, seam: white}, descriptions: [green tennis ball, green ball for tennis, green fuzzy ball]}
   - {id: yellow_tennis_ball, name: yellow tennis ball, category: tennis_ball, color: yellow, size: medium, split: diverse, eval_seen: true, look: {color: yellow, seam: white}, descriptions: [yellow tennis ball, yellow ball for tennis, yellow fuzzy ball]}
@@ -600,11 +600,11 @@ objects:
   - {id: yellow_cereal_box, name: yellow cereal box, category: cereal_box, color: yellow, size: medium, split: diverse, look: {color: yellow, stripe: blue}, descriptions: [yellow cereal box, yellow box of cereal, yellow breakfast box]}
   - {id: blue_cereal_box, name: blue cereal box, category: cereal_box, color: blue, size: medium, split: diverse, look: {color: blue, stripe: white}, descriptions: [blue cereal box, blue box of cereal, blue breakfast box]}
   - {id: green_cereal_box, name: green cereal box, category: cereal_box, color: green, size: medium, split: unseen_object, look: {color: green, stripe: yellow}, descriptions: [green cereal box, green box of cereal, green breakfast box]}
-  - {id: orange_carrot, name: orange carrot, category: carrot, color: orange, size: medium, split: diverse, eval_seen: true, look: {color: orange}, descriptions: [orange carrot, orange orange vegetable, orange root vegetable]}
-  - {id: yellow_carrot, name: yellow carrot, category: carrot, color: yellow, size: medium, split: diverse, look: {color: yellow}, descriptions: [yellow carrot, yellow orange vegetable, yellow root vegetable]}
-  - {id: purple_carrot, name: purple carrot, category: carrot, color: purple, size: medium, split: unseen_object, look: {color: purple}, descriptions: [purple carrot, purple orange vegetable, purple root vegetable]}
-  - {id: green_cucumber, name: green cucumber, category: cucumber, color: green, size: medium, split: diverse, eval_seen: true, look: {color: dark_green}, descriptions: [green cucumber, green green vegetable, green long cucumber]}
-  - {id: light_green_cucumber, name: light green cucumber, category: cucumber, color: light green, size: medium, split: diverse, look: {color: lime, end_color: dark_green}, descriptions: [light green cucumber, light green green vegetable, light green long cucumber]}
+  - {id: orange_carrot, name: orange carrot, category: carrot, color: orange, size: medium, split: diverse, eval_seen: true, look: {color: orange}, descriptions: [orange carrot, orange garden carrot, orange root vegetable]}
+  - {id: yellow_carrot, name: yellow carrot, category: carrot, color: yellow, size: medium, split: diverse, look: {color: yellow}, descriptions: [yellow carrot, yellow garden carrot, yellow root vegetable]}
+  - {id: purple_carrot, name: purple carrot, category: carrot, color: purple, size: medium, split: unseen_object, look: {color: purple}, descriptions: [purple carrot, purple garden carrot, purple root vegetable]}
+  - {id: green_cucumber, name: green cucumber, category: cucumber, color: green, size: medium, split: diverse, eval_seen: true, look: {color: dark_green}, descriptions: [green cucumber, green garden cucumber, green long cucumber]}
+  - {id: light_green_cucumber, name: light green cucumber, category: cucumber, color: light green, size: medium, split: diverse, look: {color: lime, end_color: dark_green}, descriptions: [light green cucumber, light green garden cucumber, light green long cucumber]}
   - {id: red_marker, name: red marker, category: marker, color: red, size: medium, split: diverse, eval_seen: true, look: {color: red}, descriptions: [red marker, red marker pen, red felt pen]}
   - {id: blue_marker, name: blue marker, category: marker, color: blue, size: medium, split: diverse, look: {color: blue}, descriptions: [blue marker, blue marker pen, blue felt pen]}
   - {id: black_marker, name: black marker, category: marker, color: black, size: medium, split: diverse, look: {color: black}, descriptions: [black marker, black marker pen, black felt pen]}
@@ -615,9 +615,9 @@ objects:
   - {id: white_egg, name: white egg, category: egg, color: white, size: medium, split: diverse, eval_seen: true, look: {color: white}, descriptions: [white egg, white chicken egg, white hen egg]}
   - {id: brown_egg, name: brown egg, category: egg, color: brown, size: medium, split: diverse, look: {color: tan}, descriptions: [brown egg, brown chicken egg, brown hen egg]}
   - {id: brown_potato, name: brown potato, category: potato, color: brown, size: medium, split: diverse, look: {color: tan}, descriptions: [brown potato, brown raw potato, brown spud]}
-  - {id: red_tomato, name: red tomato, category: tomato, color: red, size: medium, split: diverse, eval_seen: true, look: {color: red}, descriptions: [red tomato, red ripe tomato, red red tomato fruit]}
-  - {id: yellow_tomato, name: yellow tomato, category: tomato, color: yellow, size: medium, split: diverse, look: {color: yellow}, descriptions: [yellow tomato, yellow ripe tomato, yellow red tomato fruit]}
-  - {id: small_green_tomato, name: small green tomato, category: tomato, color: green, size: small, split: diverse, look: {color: green, stem: dark_green}, descriptions: [small green tomato, green ripe tomato, green red tomato fruit]}
+  - {id: red_tomato, name: red tomato, category: tomato, color: red, size: medium, split: diverse, eval_seen: true, look: {color: red}, descriptions: [red tomato, red ripe tomato, red tomato fruit]}
+  - {id: yellow_tomato, name: yellow tomato, category: tomato, color: yellow, size: medium, split: diverse, look: {color: yellow}, descriptions: [yellow tomato, yellow ripe tomato, yellow tomato fruit]}
+  - {id: small_green_tomato, name: small green tomato, category: tomato, color: green, size: small, split: diverse, look: {color: green, stem: dark_green}, descriptions: [small green tomato, green ripe tomato, green tomato fruit]}
   - {id: green_pear, name: green pear, category: pear, color: green, size: medium, split: diverse, eval_seen: true, look: {color: lime}, descriptions: [green pear, green pear fruit, green ripe pear]}
   - {id: yellow_pear, name: yellow pear, category: pear, color: yellow, size: medium, split: diverse, look: {color: yellow}, descriptions: [yellow pear, yellow pear fruit, yellow ripe pear]}
   - {id: brown_pear, name: brown pear, category: pear, color: brown, size: medium, split: diverse, look: {color: tan}, descriptions: [brown pear, brown pear fruit, brown ripe pear]}
@@ -652,19 +652,19 @@ objects:
   - {id: white_soap_bar, name: white soap bar, category: soap_bar, color: white, size: medium, split: diverse, eval_seen: true, look: {color: white}, descriptions: [white soap bar, white bar of soap, white soap]}
   - {id: pink_soap_bar, name: pink soap bar, category: soap_bar, color: pink, size: medium, split: diverse, look: {color: pink}, descriptions: [pink soap bar, pink bar of soap, pink soap]}
   - {id: green_soap_bar, name: green soap bar, category: soap_bar, color: green, size: medium, split: diverse, look: {color: lime}, descriptions: [green soap bar, green bar of soap, green soap]}
-  - {id: white_baseball, name: white baseball, category: baseball, color: white, size: medium, split: diverse, look: {color: white}, descriptions: [white baseball, white base ball, white white ball with stitches]}
-  - {id: gray_baseball, name: gray baseball, category: baseball, color: gray, size: medium, split: diverse, look: {color: silver}, descriptions: [gray baseball, gray base ball, gray white ball with stitches]}
-  - {id: purple_eggplant, name: purple eggplant, category: eggplant, color: purple, size: medium, split: unseen_category, look: {color: purple}, descriptions: [purple eggplant, purple aubergine, purple purple vegetable]}
-  - {id: white_eggplant, name: white eggplant, category: eggplant, color: white, size: medium, split: unseen_category, look: {color: white}, descriptions: [white eggplant, white aubergine, white purple vegetable]}
-  - {id: black_eggplant, name: black eggplant, category: eggplant, color: black, size: medium, split: unseen_category, look: {color: black}, descriptions: [black eggplant, black aubergine, black purple vegetable]}
+  - {id: white_baseball, name: white baseball, category: baseball, color: white, size: medium, split: diverse, look: {color: white}, descriptions: [white baseball, white base ball, white ball with red stitches]}
+  - {id: gray_baseball, name: gray baseball, category: baseball, color: gray, size: medium, split: diverse, look: {color: silver}, descriptions: [gray baseball, gray base ball, gray ball with red stitches]}
+  - {id: purple_eggplant, name: purple eggplant, category: eggplant, color: purple, size: medium, split: unseen_category, look: {color: purple}, descriptions: [purple eggplant, purple aubergine, purple vegetable with a green stem]}
+  - {id: white_eggplant, name: white eggplant, category: eggplant, color: white, size: medium, split: unseen_category, look: {color: white}, descriptions: [white eggplant, white aubergine, white vegetable with a green stem]}
+  - {id: black_eggplant, name: black eggplant, category: eggplant, color: black, size: medium, split: unseen_category, look: {color: black}, descriptions: [black eggplant, black aubergine, black vegetable with a green stem]}
   - {id: white_candle, name: white candle, category: candle, color: white, size: medium, split: unseen_category, look: {color: white}, descriptions: [white candle, white wax candle, white pillar candle]}
   - {id: red_candle, name: red candle, category: candle, color: red, size: medium, split: unseen_category, look: {color: red}, descriptions: [red candle, red wax candle, red pillar candle]}
   - {id: blue_candle, name: blue candle, category: candle, color: blue, size: medium, split: unseen_category, look: {color: blue}, descriptions: [blue candle, blue wax candle, blue pillar candle]}
   - {id: silver_thermos, name: silver thermos, category: thermos, color: silver, size: medium, split: unseen_category, look: {color: silver}, descriptions: [silver thermos, silver flask, silver travel bottle]}
   - {id: red_thermos, name: red thermos, category: thermos, color: red, size: medium, split: unseen_category, look: {color: red, cap: silver}, descriptions: [red thermos, red flask, red travel bottle]}
   - {id: green_thermos, name: green thermos, category: thermos, color: green, size: medium, split: unseen_category, look: {color: dark_green}, descriptions: [green thermos, green flask, green travel bottle]}
-  - {id: red_strawberry, name: red strawberry, category: strawberry, color: red, size: medium, split: unseen_category, look: {color: red}, descriptions: [red strawberry, red berry, red red berry]}
-  - {id: white_strawberry, name: white strawberry, category: strawberry, color: white, size: medium, split: unseen_category, look: {color: cream}, descriptions: [white strawberry, white berry, white red berry]}
+  - {id: red_strawberry, name: red strawberry, category: strawberry, color: red, size: medium, split: unseen_category, look: {color: red}, descriptions: [red strawberry, red berry, red berry with yellow seeds]}
+  - {id: white_strawberry, name: white strawberry, category: strawberry, color: white, size: medium, split: unseen_category, look: {color: cream}, descriptions: [white strawberry, white berry, white berry with yellow seeds]}
   - {id: brown_teddy_bear, name: brown teddy bear, category: teddy_bear, color: brown, size: medium, split: unseen_category, look: {color: brown}, descriptions: [brown teddy bear, brown stuffed bear, brown plush toy]}
   - {id: white_teddy_bear, name: white teddy bear, category: teddy_bear, color: white, size: medium, split: unseen_category, look: {color: white, snout: pink}, descriptions: [white teddy bear, white stuffed bear, white plush toy]}
   - {id: pink_teddy_bear, name: pink teddy bear, category: teddy_bear, color: pink, size: medium, split: unseen_category, look: {color: pink, snout: white}, descriptions: [pink teddy bear, pink stuffed bear, pink plush toy]}
@@ -673,8 +673,8 @@ objects:
   - {id: green_bell_pepper, name: green bell pepper, category: bell_pepper, color: green, size: medium, split: unseen_category, look: {color: green, stem: dark_green}, descriptions: [green bell pepper, green pepper, green capsicum]}
   - {id: brown_basket, name: brown basket, category: basket, color: brown, size: medium, split: unseen_category, look: {color: tan, stripe: brown}, descriptions: [brown basket, brown wicker basket, brown woven basket]}
   - {id: white_basket, name: white basket, category: basket, color: white, size: medium, split: unseen_category, look: {color: white, stripe: tan}, descriptions: [white basket, white wicker basket, white woven basket]}
-  - {id: green_avocado, name: green avocado, category: avocado, color: green, size: medium, split: unseen_category, look: {color: dark_green}, descriptions: [green avocado, green avocado fruit, green green avocado]}
-  - {id: black_avocado, name: black avocado, category: avocado, color: black, size: medium, split: unseen_category, look: {color: black}, descriptions: [black avocado, black avocado fruit, black green avocado]}
+  - {id: green_avocado, name: green avocado, category: avocado, color: green, size: medium, split: unseen_category, look: {color: dark_green}, descriptions: [green avocado, green avocado fruit, green avocado with a brown stem]}
+  - {id: black_avocado, name: black avocado, category: avocado, color: black, size: medium, split: unseen_category, look: {color: black}, descriptions: [black avocado, black avocado fruit, black avocado with a brown stem]}
   - {id: orange_peach, name: orange peach, category: peach, color: orange, size: medium, split: unseen_category, look: {color: orange, leaf: green}, descriptions: [orange peach, orange peach fruit, orange ripe peach]}
   - {id: pink_peach, name: pink peach, category: peach, color: pink, size: medium, split: unseen_category, look: {color: pink}, descriptions: [pink peach, pink peach fruit, pink ripe peach]}
   - {id: black_flashlight, name: black flashlight, category: flashlight, color: black, size: medium, split: unseen_category, look: {color: black}, descriptions: [black flashlight, black torch, black pocket flashlight]}

@@ -23,7 +23,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-from openmoo.catalog.shapes import BUILDERS, COLORS, LENGTH_PARAMS
+from openmoo.catalog.shapes import BUILDERS, CATALOG_COLORS, COLORS, LENGTH_PARAMS
 from openmoo.instruction import TEMPLATES
 
 CATALOG_FORMAT = 1
@@ -149,7 +149,8 @@ def param_problem(builder: str, key: str, value) -> str | None:
     """What ``builder`` expects for its parameter ``key`` (read from its default), or None if ``value`` is fine."""
     sig = inspect.signature(BUILDERS[builder]).parameters
     default = sig[key].default if key in sig else inspect.Parameter.empty
-    colour = f"a colour name ({', '.join(COLORS)})"
+    colour = (f"a colour name ({', '.join(CATALOG_COLORS)}, or another of the {len(COLORS) - len(CATALOG_COLORS)} names of the "
+              "measured palette, openmoo/catalog/colours.py: teal, navy, coral, ...)")
     if (builder, key) in WORD_PARAMS:
         words = WORD_PARAMS[builder, key]
         ok, expected = value in words, "one of " + ", ".join("null" if w is None else w for w in words)

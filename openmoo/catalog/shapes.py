@@ -22,8 +22,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-# Named colours (linear RGB in [0, 1]); the catalog refers to colours by these names.
-COLORS: dict[str, tuple[float, float, float]] = {
+from openmoo.catalog.colours import PALETTE, hex_rgb
+
+# Named colours (RGB in [0, 1], as MuJoCo takes them); the catalog refers to colours by these names.
+# The first 19 are the catalog's own; the rest come from the measured palette (colours.PALETTE).
+CATALOG_COLORS: dict[str, tuple[float, float, float]] = {
     "red": (0.85, 0.08, 0.08),
     "dark_red": (0.5, 0.04, 0.06),
     "orange": (1.0, 0.48, 0.05),
@@ -44,6 +47,7 @@ COLORS: dict[str, tuple[float, float, float]] = {
     "gold": (0.9, 0.7, 0.15),
     "cream": (0.96, 0.9, 0.75),
 }
+COLORS: dict[str, tuple[float, float, float]] = CATALOG_COLORS | {n: hex_rgb(h) for n, (h, _) in PALETTE.items() if n not in CATALOG_COLORS}
 
 
 def rgba(color: str, alpha: float = 1.0) -> tuple[float, float, float, float]:

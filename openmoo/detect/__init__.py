@@ -15,7 +15,9 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Callable
 
-from openmoo.detect.base import Detection, Detector, DetectorError, ImageQuery, QueryResult, strip_prompt
+import numpy as np
+
+from openmoo.detect.base import Detection, Detector, DetectorError, ImageQuery, QueryResult, check_image, check_queries, strip_prompt
 from openmoo.detect.oracle import OracleDetector, boxes_from_segmentation
 
 
@@ -76,9 +78,14 @@ def first_frame_boxes(detector: str | Detector, rgb, queries: list[str | ImageQu
     takes descriptions only: it cannot tell what an exemplar shows."""
     from openmoo.instruction import detector_prompt
 
+    rgb, queries = check_image(rgb), check_queries(queries)  # before the prompt form is added: a None is not "An image of a None"
     if detector == "oracle":
         if seg is None:
             raise DetectorError("the oracle needs the segmentation image")
+        seg = np.asarray(seg)
+        if seg.shape != rgb.shape[:2] or seg.dtype.kind not in "iu":
+            raise DetectorError(f"the segmentation must be an integer (H, W) array the size of the image {rgb.shape[:2]}, "
+                                f"got {seg.dtype} {seg.shape}")
         if any(isinstance(q, ImageQuery) for q in queries):
             raise DetectorError("the oracle resolves text queries only; image queries need a learned detector (miniowl, owlvit, owlv2)")
         return boxes_from_segmentation(seg, list(range(len(queries))))

@@ -3,7 +3,8 @@
 - ``HELDOUT_OBJECTS``: whole objects (never rendered for training);
 - the paraphrase at ``HELDOUT_PARAPHRASE`` of every object (training uses the others);
 - synonyms: colour words and nouns that occur in no catalog description (checked by a test), used
-  as "crimson soda can" (colour synonym + a trained noun) or "blue basin" (trained colour + noun synonym).
+  as "crimson soda can" (colour synonym + a trained noun) or "blue basin" (trained colour + noun synonym);
+- ``HELDOUT_GENERATOR_SEEDS``: procedural objects (``openmoo.catalog.procedural``) of these seeds.
 """
 
 from __future__ import annotations
@@ -58,3 +59,24 @@ def training_phrasings(obj) -> list[str]:
     nouns = [d[len(obj.color) + 1 :] for k, d in enumerate(obj.descriptions) if k != HELDOUT_PARAPHRASE and d.startswith(obj.color + " ")]
     colours = [obj.color, *COLOUR_VARIANTS.get(obj.color.split()[0], ())]
     return [t.format(c=c, n=n) for n in nouns for c in colours for t in TEMPLATES]
+
+# Generator seeds of procedural objects (openmoo.catalog.procedural) that only the benchmark draws
+# ("generated unseen objects"); the training side refuses them (detect.training.scenes). The
+# benchmark's objects are also of held-out (kind, colour) combinations, a fifth of them, which
+# training never generates, so no held-out name is a training name: colours and shapes are known,
+# their combination is new.
+HELDOUT_GENERATOR_SEEDS = (9_000_017,)
+HELDOUT_COMBO_SHARE = 5  # one (kind, colour) combination in 5
+
+
+def heldout_combo(kind: str, colour: str) -> bool:
+    """Whether procedural objects of this kind ("block") and main colour ("teal") are held out."""
+    import zlib
+
+    return zlib.crc32(f"{kind}/{colour}".encode()) % HELDOUT_COMBO_SHARE == 0
+
+
+def heldout_colour_words() -> set[str]:
+    """The held-out colour words: generated objects (training's and the benchmark's) use none of them,
+    so "generated unseen objects" measures new objects, not new words."""
+    return {w for syns in COLOUR_SYNONYMS.values() for s in syns for w in s.split()}

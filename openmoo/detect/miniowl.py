@@ -118,7 +118,13 @@ def cxcywh_to_xyxy(b: torch.Tensor) -> torch.Tensor:
 
 
 class MiniOwlDetector:
-    """The inference wrapper: weights + config + a cache of text embeddings."""
+    """The inference wrapper: weights + config + a cache of text embeddings.
+
+    Found / not found: a query's best patch logit above ``threshold`` (universal, 0 as shipped).
+    Optional per-query calibration (off as shipped; it did not reach 98 % rejection without costing
+    hits, model card): after :meth:`set_reference` with images of scenes, a query's logits are
+    z-scored against its own best logit on each reference image, ``(logit - median) / std``, and
+    ``threshold`` and the scores (sigmoid) apply to that z-score."""
 
     name = NAME
 
@@ -129,6 +135,36 @@ class MiniOwlDetector:
         self.version = str(config.get("version", "1"))
         self.threshold = threshold
         self._text: dict[str, torch.Tensor] = {}
+        self._reference: dict | None = None  # patch features of the reference images (per-query calibration)
+
+    @torch.no_grad()
+    def set_reference(self, images: list[np.ndarray] | None) -> None:
+        """Calibrate every query against these scene images (uint8 H x W x 3, e.g. 100 random
+        scenes without the objects you will ask for), or turn calibration off (None)."""
+        if images is None:
+            self._reference = None
+            return
+        if not images:
+            raise DetectorError("set_reference needs at least one image (or None to turn calibration off)")
+        feats = [self._features(check_image(im, what=f"reference image {k}")) for k, im in enumerate(images)]
+        self._reference = {key: torch.cat([f[key] for f in feats]) for key in ("emb", "shift", "scale")}
+
+    def _features(self, image: np.ndarray) -> dict:
+        size = int(self.config.get("image_size", 128))
+        x = image
+        if image.shape[:2] != (size, size):  # the detector works at its training resolution
+            from PIL import Image
+
+            x = np.array(Image.fromarray(image).resize((size, size), Image.BILINEAR))
+        with torch.autocast("cpu", dtype=torch.bfloat16, enabled=self.bf16):
+            return self.model.image_features(torch.from_numpy(np.array(x, copy=True)).permute(2, 0, 1)[None].float())
+
+    def _calibrate(self, logits: torch.Tensor, q: torch.Tensor) -> torch.Tensor:
+        """(Q, P) logits -> the same z-scored by each query's best logit on the reference images."""
+        ref = self._reference
+        ref_max = self.model.logits(ref, q[None].expand(len(ref["emb"]), -1, -1)).amax(-1)  # (R, Q)
+        med, sd = ref_max.median(0).values, ref_max.std(0) if len(ref_max) > 1 else torch.ones(len(q))
+        return (logits - med[:, None]) / (sd[:, None] + 1e-3)
 
     @classmethod
     def load(cls, path: str | Path | None = None, threshold: float | None = None) -> "MiniOwlDetector":
@@ -167,19 +203,13 @@ class MiniOwlDetector:
 
     @torch.no_grad()
     def detect(self, image: np.ndarray, queries: list[Query], top_k: int = 5) -> list[QueryResult]:
-        check_image(image)
-        check_queries(queries)
+        image, queries = check_image(image), check_queries(queries)
         h, w = image.shape[:2]
-        size = int(self.config.get("image_size", 128))
-        x = image
-        if (h, w) != (size, size):  # the detector works at its training resolution; boxes come back in the input's pixels
-            from PIL import Image
-
-            x = np.array(Image.fromarray(image).resize((size, size), Image.BILINEAR))
-        with torch.autocast("cpu", dtype=torch.bfloat16, enabled=self.bf16):
-            feats = self.model.image_features(torch.from_numpy(np.array(x, copy=True)).permute(2, 0, 1)[None].float())
-        q = self._query_vectors(size, queries)
+        feats = self._features(image)  # at the training resolution; boxes come back in the input's pixels
+        q = self._query_vectors(int(self.config.get("image_size", 128)), queries)
         logits = self.model.logits(feats, q[None])[0]  # (Q, P)
+        if self._reference is not None:
+            logits = self._calibrate(logits, q)
         boxes = cxcywh_to_xyxy(feats["box"][0]) * torch.tensor([w, h, w, h], dtype=torch.float32)
         out = []
         for k in range(len(queries)):

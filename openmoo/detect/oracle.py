@@ -31,8 +31,7 @@ class OracleDetector:
         self.descriptions = {i: [d.lower() for d in ds] for i, ds in descriptions.items()}
 
     def detect(self, image: np.ndarray, queries: list[Query]) -> list[QueryResult]:
-        check_image(image)
-        check_queries(queries)
+        image, queries = check_image(image), check_queries(queries)
         if image.shape[:2] != self.seg.shape:
             raise DetectorError(f"image {image.shape[:2]} and segmentation {self.seg.shape} differ in size")
         out = []

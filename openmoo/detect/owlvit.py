@@ -49,8 +49,7 @@ class OwlViTDetector:
         return self._torch.autocast(self.device, dtype=self._torch.bfloat16, enabled=self.bf16)
 
     def detect(self, image: np.ndarray, queries: list[Query]) -> list[QueryResult]:
-        check_image(image)
-        check_queries(queries)
+        image, queries = check_image(image), check_queries(queries)
         h, w = image.shape[:2]
         results = [QueryResult(i) for i in range(len(queries))]
         text_idx = [i for i, q in enumerate(queries) if isinstance(q, str)]

@@ -56,3 +56,51 @@ def crop(rgb: np.ndarray, seg: np.ndarray, index: int, pad: int = 2) -> np.ndarr
     y0, y1 = max(ys.min() - pad, 0), min(ys.max() + 1 + pad, rgb.shape[0])
     x0, x1 = max(xs.min() - pad, 0), min(xs.max() + 1 + pad, rgb.shape[1])
     return np.ascontiguousarray(rgb[y0:y1, x0:x1])
+
+
+def training_generated_objects(seed: int, n: int) -> list:
+    """Procedural objects for training: generator ``seed`` (refused if it is a held-out one), no
+    held-out colour word in any name and no held-out (kind, colour) combination."""
+    from openmoo.catalog.procedural import generate_objects
+    from openmoo.detect.heldout import HELDOUT_GENERATOR_SEEDS, heldout_colour_words, heldout_combo
+
+    if seed in HELDOUT_GENERATOR_SEEDS:
+        raise ValueError(f"generator seed {seed} is held out for the benchmark (HELDOUT_GENERATOR_SEEDS in "
+                         "openmoo/detect/heldout.py): train on another seed")
+    return generate_objects(seed, n, exclude_words=heldout_colour_words(), accept=lambda k, c: not heldout_combo(k, c))
+
+
+def heldout_generated_objects(n: int) -> list:
+    """The benchmark's procedural objects ("generated unseen objects"): the held-out generator seed
+    and held-out (kind, colour) combinations only, so never a training object's name."""
+    from openmoo.catalog.procedural import generate_objects
+    from openmoo.detect.heldout import HELDOUT_GENERATOR_SEEDS, heldout_colour_words, heldout_combo
+
+    return generate_objects(HELDOUT_GENERATOR_SEEDS[0], n, exclude_words=heldout_colour_words(), accept=heldout_combo)
+
+
+def describes(a, b) -> bool:
+    """Whether a description of ``a`` could fairly be read as one of ``b``, so that ``a`` is no
+    negative while ``b`` is present: a basic colour in common and the same category ("green
+    cucumber", "light green cucumber"), or, where one of them is a generated object (whose nouns
+    are shape words), the same shape word ("royal blue cylinder", a blue soda can)."""
+    from openmoo.catalog.colours import text_families
+
+    same_colour = bool(text_families(a.color) & text_families(b.color)) or a.color == b.color
+    generic = "generated" in (a.split, b.split)
+    return a.id == b.id or (same_colour and (a.category == b.category or (generic and a.shape_word == b.shape_word)))
+
+
+def attribute_negatives(present: list, pool: list, rng: np.random.Generator) -> list:
+    """Hard negatives for the objects in a scene: per present object, an absent one of the same
+    colour and another shape, and one of the same shape (category) and another colour; none of
+    them describes any present object (:func:`describes`)."""
+    from openmoo.catalog.colours import text_families as fam
+
+    ok = [o for o in pool if not any(describes(o, p) for p in present)]
+    out = []
+    for p in present:
+        same_colour = [o for o in ok if fam(o.color) & fam(p.color) and o.shape_word != p.shape_word]
+        same_shape = [o for o in ok if o.category == p.category and not fam(o.color) & fam(p.color)]
+        out += [pool_[rng.integers(len(pool_))] for pool_ in (same_colour, same_shape) if pool_]
+    return list(dict.fromkeys(out))

@@ -13,6 +13,14 @@ notes' prototype): focal loss over query-patch pairs (patches on the object are 
 objects' patches all negatives, half of them sharing a category or colour with a present one), a
 softmax cross-entropy over patches towards the patch at the object's centre, and L1 + GIoU on the
 boxes of the object's patches. bf16 autocast, EMA weights, warm-up then cosine learning rate.
+
+Off by default (the shipped recipe): ``--procedural-share P`` builds that share of the scenes
+around a procedural object (``openmoo.catalog.procedural``, a pool of ``--procedural-objects`` from
+``--procedural-seed``, never a held-out generator seed) with its generated names as queries, and
+``--hard-negatives`` makes the absent-object negatives, first, objects of a queried object's colour
+and another shape and of its shape and another colour, none of which describes a present object.
+
+    moo train-detector --minutes 100 --procedural-share 0.3 --hard-negatives --out runs/miniowl-3
 """
 
 from __future__ import annotations
@@ -29,11 +37,13 @@ import torch.nn.functional as F
 
 from openmoo.argtypes import non_negative_int
 from openmoo.catalog import load_catalog
-from openmoo.detect.heldout import HELDOUT_OBJECTS, HELDOUT_PARAPHRASE, training_phrasings
+from openmoo.detect.heldout import HELDOUT_GENERATOR_SEEDS, HELDOUT_OBJECTS, HELDOUT_PARAPHRASE, training_phrasings
 from openmoo.detect.miniowl import FORMAT_VERSION, MiniOwl, cxcywh_to_xyxy, exemplar_canvas, image_query_vector
-from openmoo.detect.training.scenes import MIN_PIXELS, crop, hard_distractors, render_scene
+from openmoo.detect.training.scenes import (MIN_PIXELS, attribute_negatives, crop, describes, hard_distractors, render_scene,
+                                            training_generated_objects)
 
-VERSION = "2"  # bump when the recipe changes: detection caches are keyed by name-version
+VERSION = "3"  # bump when the recipe changes: detection caches are keyed by name-version (3: the fixed catalog descriptions)
+NEGATIVE_CANDIDATES = 400  # absent objects a scene's attribute negatives are drawn from (a sample of the pool: speed)
 
 
 class SceneStream(torch.utils.data.IterableDataset):
@@ -41,8 +51,14 @@ class SceneStream(torch.utils.data.IterableDataset):
 
     def __init__(self, obj_ids: list[str], desc_index: dict, seed: int, grid: int = 16, image_size: int = 128,
                  pos_per_image: int = 4, neg_per_image: int = 8, image_query_share: float = 0.25, scene_skills: tuple = ("pick",),
-                 hard_share: float = 0.0):
+                 hard_share: float = 0.0, procedural_share: float = 0.0, procedural_seed: int = 1, procedural_objects: int = 0,
+                 hard_negatives: bool = False):
+        """``obj_ids``: the catalog objects to render; ``desc_index``: object id -> indices of its
+        training strings (catalog and, with ``procedural_share`` > 0, the ``procedural_objects``
+        generated objects of ``procedural_seed``)."""
         self.obj_ids, self.desc_index, self.seed = obj_ids, desc_index, seed
+        self.procedural_share, self.procedural_seed, self.procedural_objects = procedural_share, procedural_seed, procedural_objects
+        self.hard_negatives = hard_negatives
         self.scene_skills = tuple(scene_skills)
         self.hard_share = hard_share
         self.image_query_share = image_query_share
@@ -56,10 +72,17 @@ class SceneStream(torch.utils.data.IterableDataset):
         rng = np.random.default_rng([self.seed, info.id if info else 0])
         cat = load_catalog()
         objs = [cat.get(i) for i in self.obj_ids]
+        generated = training_generated_objects(self.procedural_seed, self.procedural_objects) if self.procedural_share > 0 else []
+        pool = objs + generated  # what negatives are drawn from on the new paths
         g, s, q_total = self.grid, self.image_size, self.pos + self.neg
         while True:
             skill = self.scene_skills[0] if len(self.scene_skills) == 1 else self.scene_skills[rng.integers(len(self.scene_skills))]
-            if rng.random() < self.hard_share:  # the benchmark's kind of scene: a same-colour and a same-category distractor
+            if generated and rng.random() < self.procedural_share:  # a generated object with a same-colour and a same-shape one
+                target = generated[rng.integers(len(generated))]
+                fill = [o for o in objs if not describes(target, o) and not describes(o, target)]
+                extra = attribute_negatives([target], generated + fill, rng)
+                rgb, seg, scene = render_scene(fill, rng, s, first=target, extra=extra, skill=skill)
+            elif rng.random() < self.hard_share:  # the benchmark's kind of scene: a same-colour and a same-category distractor
                 target = objs[rng.integers(len(objs))]
                 rgb, seg, scene = render_scene(objs, rng, s, first=target, extra=hard_distractors(target, objs, rng), skill=skill)
             else:
@@ -71,9 +94,11 @@ class SceneStream(torch.utils.data.IterableDataset):
             k = 0
             visible = [i for i in range(len(scene)) if (seg == i).sum() >= MIN_PIXELS]
             first_pos = -1
+            queried = []
             for i in rng.permutation(visible)[: self.pos]:
                 first_pos = i if first_pos < 0 else first_pos
                 o = scene[i]
+                queried.append(o)
                 d = self.desc_index[o.id][rng.integers(len(self.desc_index[o.id]))]
                 ys, xs = np.nonzero(seg == i)
                 on = np.zeros((g, g), np.float32)
@@ -87,13 +112,11 @@ class SceneStream(torch.utils.data.IterableDataset):
                     centre[k] = pys[j] * g + pxs[j]
                 box[k] = [(xs.min() + xs.max() + 1) / 2 / s, cy / s, (xs.max() + 1 - xs.min()) / s, (ys.max() + 1 - ys.min()) / s]
                 k += 1
-            present = {o.id for o in scene}
-            cats, colours = {o.category for o in scene}, {o.color for o in scene}
-            absent = [j for j in rng.permutation(len(objs)) if objs[j].id not in present]
-            hard = [j for j in absent if objs[j].category in cats or objs[j].color in colours]  # attribute binding
-            absent = hard[: (q_total - k) // 2] + [j for j in absent if j not in hard[: (q_total - k) // 2]]
-            for j in absent[: q_total - k]:
-                o = objs[j]
+            if self.hard_negatives or generated:
+                negatives = self._negatives(scene, queried, pool, rng, q_total - k)
+            else:  # the shipped recipe, draw for draw
+                negatives = self._catalog_negatives(scene, objs, rng, q_total - k)
+            for o in negatives:
                 q_emb[k] = self.desc_index[o.id][rng.integers(len(self.desc_index[o.id]))]
                 k += 1
             # query slot 0 becomes an image query (an exemplar crop of that object) for a share of images
@@ -103,6 +126,25 @@ class SceneStream(torch.utils.data.IterableDataset):
                    "exemplar": torch.from_numpy(ex_canvas).permute(2, 0, 1).contiguous(), "exemplar_weight": torch.from_numpy(ex_weight),
                    "use_exemplar": torch.tensor(bool(use_crop)),
                    "inside": torch.from_numpy(inside), "centre": torch.from_numpy(centre), "box": torch.from_numpy(box)}
+
+    @staticmethod
+    def _catalog_negatives(scene: list, objs: list, rng: np.random.Generator, n: int) -> list:
+        """Absent catalog objects, half of them sharing a category or a colour with a present one."""
+        present = {o.id for o in scene}
+        cats, colours = {o.category for o in scene}, {o.color for o in scene}
+        absent = [j for j in rng.permutation(len(objs)) if objs[j].id not in present]
+        hard = [j for j in absent if objs[j].category in cats or objs[j].color in colours]  # attribute binding
+        absent = hard[: n // 2] + [j for j in absent if j not in hard[: n // 2]]
+        return [objs[j] for j in absent[:n]]
+
+    def _negatives(self, scene: list, queried: list, pool: list, rng: np.random.Generator, n: int) -> list:
+        """Absent objects of the pool (catalog and generated) that describe nothing present: with
+        ``hard_negatives`` first (up to half of them, as the shipped recipe's hard half) a same-colour
+        other-shape and a same-shape other-colour one per queried object, then random ones."""
+        sample = [pool[j] for j in rng.permutation(len(pool))[:NEGATIVE_CANDIDATES]]
+        ok = [o for o in sample if not any(describes(o, p) or describes(p, o) for p in scene)]
+        hard = attribute_negatives(queried, ok, rng)[: n // 2] if self.hard_negatives else []
+        return (hard + [o for o in ok if o not in hard])[:n]
 
 
 def giou(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
@@ -156,16 +198,20 @@ def loss_fn(model: MiniOwl, batch: dict, text_table: torch.Tensor, text_noise: f
     return {"loss": total, "focal": focal, "softmax": soft, "l1": l1, "giou": g, "top1": top1}
 
 
-def training_descriptions(catalog) -> tuple[list[str], dict[str, list[int]]]:
-    """All trainable description strings and, per trainable object, indices into them."""
+def training_descriptions(catalog, generated: list = ()) -> tuple[list[str], dict[str, list[int]]]:
+    """All trainable description strings and, per trainable object, indices into them: catalog
+    objects (minus the held-out ones and paraphrase) and generated objects (every phrasing)."""
     texts: list[str] = []
     index: dict[str, list[int]] = {}
     pos: dict[str, int] = {}
-    for o in catalog:
+    for o in [*catalog, *generated]:
         if o.id in HELDOUT_OBJECTS:
             continue
         ids = []
-        trained = [d for k, d in enumerate(o.descriptions) if k != HELDOUT_PARAPHRASE] + training_phrasings(o)
+        if o.split == "generated":
+            trained = list(o.descriptions)
+        else:
+            trained = [d for k, d in enumerate(o.descriptions) if k != HELDOUT_PARAPHRASE] + training_phrasings(o)
         for d in trained:
             if d not in pos:
                 pos[d] = len(texts)
@@ -184,14 +230,20 @@ def train(args: argparse.Namespace) -> Path:
     torch.manual_seed(args.seed)
     if args.threads:
         torch.set_num_threads(args.threads)
+    if args.procedural_share > 0 and args.procedural_objects == 0:
+        raise ValueError("--procedural-share needs a pool: --procedural-objects N (N >= 1)")
     cat = load_catalog()
-    texts, index = training_descriptions(cat)
+    generated = training_generated_objects(args.procedural_seed, args.procedural_objects) if args.procedural_share > 0 else []
+    texts, index = training_descriptions(cat, generated)
     text_table = torch.from_numpy(TextEncoder.shared().embed(texts))
     model = MiniOwl()
     ema = MiniOwl()
     ema.load_state_dict(model.state_dict())
     opt = torch.optim.AdamW(model.parameters(), lr=args.lr, weight_decay=0.01)
-    stream = SceneStream(list(index), index, args.seed, scene_skills=tuple(args.scene_skills.split(",")), hard_share=args.hard_share)
+    catalog_ids = [o.id for o in cat if o.id in index]
+    stream = SceneStream(catalog_ids, index, args.seed, scene_skills=tuple(args.scene_skills.split(",")), hard_share=args.hard_share,
+                         procedural_share=args.procedural_share, procedural_seed=args.procedural_seed,
+                         procedural_objects=args.procedural_objects, hard_negatives=args.hard_negatives)
     loader = torch.utils.data.DataLoader(stream, batch_size=args.batch, num_workers=args.render_workers, prefetch_factor=4 if args.render_workers else None)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -239,10 +291,12 @@ def train(args: argparse.Namespace) -> Path:
         "threshold": 0.0,
         "heldout_objects": list(HELDOUT_OBJECTS),
         "heldout_paraphrase_index": HELDOUT_PARAPHRASE,
+        "heldout_generator_seeds": list(HELDOUT_GENERATOR_SEEDS),
         "train": {"command": "moo train-detector " + " ".join(sys.argv[2:]) if len(sys.argv) > 2 else "moo train-detector",
                   "steps": step, "images": images, "seconds": round(seconds, 1), "batch": args.batch, "lr": args.lr,
                   "bf16": args.bf16, "seed": args.seed, "scene_skills": args.scene_skills, "hard_share": args.hard_share,
-                  "text_noise": args.text_noise, "lr_schedule": "200-step warm-up, cosine to 5 %", "trained_on": "CPU, 2 cores" if not torch.cuda.is_available() else "GPU"},
+                  "text_noise": args.text_noise, "procedural_share": args.procedural_share, "procedural_seed": args.procedural_seed,
+                  "procedural_objects": args.procedural_objects, "hard_negatives": args.hard_negatives, "lr_schedule": "200-step warm-up, cosine to 5 %", "trained_on": "CPU, 2 cores" if not torch.cuda.is_available() else "GPU"},
     }
     (out / "config.json").write_text(json.dumps(cfg, indent=1))
     return out
@@ -264,3 +318,27 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--hard-share", type=float, default=0.5, help="share of scenes built like the benchmark's: a random "
                    "object with a same-colour and a same-category distractor")
     p.add_argument("--text-noise", type=float, default=0.5, help="norm of the noise added to text embeddings in training (0: none)")
+    p.add_argument("--procedural-share", type=_share, default=0.0, help="share of scenes built around a procedural object "
+                   "(openmoo.catalog.procedural) queried by its generated names (0: none, the shipped recipe)")
+    p.add_argument("--procedural-objects", type=non_negative_int, default=2000, help="size of the pool of procedural objects")
+    p.add_argument("--procedural-seed", type=_training_generator_seed, default=1, help="generator seed of that pool "
+                   f"(never a held-out one: {', '.join(map(str, HELDOUT_GENERATOR_SEEDS))})")
+    p.add_argument("--hard-negatives", action=argparse.BooleanOptionalAction, default=False, help="negatives first of a queried "
+                   "object's colour and another shape and of its shape and another colour (off: the shipped recipe)")
+
+
+def _share(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        v = float("nan")
+    if not 0.0 <= v <= 1.0:
+        raise argparse.ArgumentTypeError(f"{text!r}: a share from 0 to 1")
+    return v
+
+
+def _training_generator_seed(text: str) -> int:
+    v = non_negative_int(text)
+    if v in HELDOUT_GENERATOR_SEEDS:
+        raise argparse.ArgumentTypeError(f"{v} is a held-out generator seed (the benchmark's generated unseen objects); choose another")
+    return v

@@ -1,0 +1,145 @@
+"""Procedural objects (openmoo.catalog.procedural), the held-out generator seed, the training
+options that mix them in (procedural share, attribute hard negatives) and the benchmark rows
+"generated unseen objects" and "user catalog objects"."""
+
+import argparse
+
+import numpy as np
+import pytest
+
+from openmoo.catalog import load_catalog
+from openmoo.catalog.colours import text_families
+from openmoo.catalog.describe import description_problems
+from openmoo.catalog.procedural import KINDS, generate_objects
+from openmoo.detect.heldout import COLOUR_SYNONYMS, HELDOUT_GENERATOR_SEEDS, NOUN_SYNONYMS
+from openmoo.detect.training.scenes import (attribute_negatives, describes, heldout_generated_objects, render_scene,
+                                            training_generated_objects)
+
+USER_CATALOG = "tests/data/user_catalog.yaml"
+
+
+def test_generator_is_deterministic_varied_and_describes_what_it_builds():
+    a, b = generate_objects(11, 300), generate_objects(11, 300)
+    assert [o.descriptions for o in a] == [o.descriptions for o in b] and [o.params for o in a] == [o.params for o in b]
+    assert [o.name for o in generate_objects(12, 50)] != [o.name for o in a[:50]]
+    assert len({o.name for o in a}) == 300 and len({o.id for o in a}) == 300
+    assert {o.category for o in a} == {f"generated_{k}" for k in KINDS}
+    assert len({o.color for o in a}) > 60 and {o.size for o in a} == {"small", "medium", "large"}
+    assert sum("with" in o.descriptions[1] for o in a) > 100  # patterns with a second colour or a layout
+    for o in a:
+        assert len(o.descriptions) >= 3 and o.name == o.descriptions[0]
+        assert not description_problems(o), (o.id, description_problems(o))
+        shape = o.shape
+        assert 2 * min(shape.half_extents[:2]) < 0.095 and shape.height > 0.005, o.id  # the jaw opens to 0.10 m
+        assert 0.02 <= o.mass <= 0.3
+
+
+def test_heldout_generator_seed_is_refused_for_training_and_its_words_are_held_out():
+    from openmoo.detect.training.train import _training_generator_seed
+
+    for seed in HELDOUT_GENERATOR_SEEDS:
+        with pytest.raises(ValueError, match="held out for the benchmark"):
+            training_generated_objects(seed, 5)
+        with pytest.raises(argparse.ArgumentTypeError, match="held-out generator seed"):
+            _training_generator_seed(str(seed))
+    held = {w for syns in COLOUR_SYNONYMS.values() for s in syns for w in s.split()}
+    for objs in (training_generated_objects(1, 300), heldout_generated_objects(300)):
+        words = {w for o in objs for d in o.descriptions for w in d.split()}
+        assert not held & words
+    train = training_generated_objects(1, 2000)
+    heldout = heldout_generated_objects(500)
+    assert not {d for o in train for d in o.descriptions} & {d for o in heldout for d in o.descriptions}  # no string in common
+    combos = lambda objs: {(o.category, o.color) for o in objs}  # noqa: E731
+    assert not combos(train) & combos(heldout) and len(combos(heldout)) > 150
+
+
+def test_training_strings_with_generated_objects_keep_the_heldout_vocabulary_out():
+    from openmoo.detect.training.train import training_descriptions
+
+    gen = training_generated_objects(1, 500)
+    texts, index = training_descriptions(load_catalog(), gen)
+    words = {w for d in texts for w in d.split()}
+    for syns in COLOUR_SYNONYMS.values():
+        assert not set(syns) & words
+    for syn in NOUN_SYNONYMS.values():
+        assert not set(syn.split()) <= words
+    assert all(index[o.id] for o in gen) and {texts[i] for i in index[gen[0].id]} == set(gen[0].descriptions)
+
+
+def test_attribute_negatives_share_one_attribute_and_describe_nothing_present():
+    cat = load_catalog()
+    gen = training_generated_objects(1, 400)
+    pool = list(cat) + gen
+    rng = np.random.default_rng(0)
+    for present in ([cat.get("red soda can")], [gen[0], gen[1]], [cat.get("green cucumber"), gen[2]]):
+        negs = attribute_negatives(present, pool, rng)
+        assert negs
+        for n in negs:
+            assert not any(describes(n, p) or describes(p, n) for p in present)
+            assert any((text_families(n.color) & text_families(p.color) and n.shape_word != p.shape_word)
+                       or (n.category == p.category and not text_families(n.color) & text_families(p.color)) for p in present)
+    assert describes(cat.get("light green cucumber"), cat.get("green cucumber"))
+    assert not describes(cat.get("red candle"), cat.get("red soda can"))  # another category: a fair negative
+
+
+def test_generated_objects_render_in_scenes():
+    gen = heldout_generated_objects(20)
+    rng = np.random.default_rng(0)
+    rgb, seg, scene = render_scene(list(load_catalog()), rng, first=gen[3], extra=[gen[4]], n_range=(3, 4))
+    assert scene[0] is gen[3] and gen[4] in scene and (seg == 0).sum() > 12
+    rgb, seg, scene = render_scene(gen, rng, n_range=(3, 4), skill="place_upright")
+    assert all(o.split == "generated" for o in scene)
+
+
+def test_user_catalog_example_has_three_new_categories():
+    cat = load_catalog([USER_CATALOG])
+    user = [o for o in cat if o.source == USER_CATALOG]
+    package = {o.category for o in load_catalog()}
+    assert len(user) == 6 and len({o.category for o in user} - package) == 3
+
+
+def test_train_detector_smoke_run_with_procedural_objects_and_hard_negatives(tmp_path):
+    import json
+
+    from openmoo.cli import main
+    from openmoo.detect.miniowl import MiniOwlDetector
+
+    out = tmp_path / "owl"
+    assert main(["train-detector", "--steps", "2", "--batch", "3", "--render-workers", "0", "--procedural-share", "0.7",
+                 "--procedural-objects", "20", "--hard-negatives", "--out", str(out)]) == 0
+    cfg = json.loads((out / "config.json").read_text())
+    assert cfg["train"]["procedural_share"] == 0.7 and cfg["train"]["hard_negatives"] is True
+    assert cfg["heldout_generator_seeds"] == list(HELDOUT_GENERATOR_SEEDS)
+    assert len(MiniOwlDetector.load(out).detect(np.zeros((128, 128, 3), np.uint8), ["An image of a teal striped block"])) == 1
+
+
+def test_procedural_scenes_query_generated_names_with_attribute_negatives():
+    from openmoo.detect.training.train import SceneStream, training_descriptions
+
+    cat = load_catalog()
+    gen = training_generated_objects(1, 30)
+    texts, index = training_descriptions(cat, gen)
+    stream = SceneStream([o.id for o in cat if o.id in index], index, 0, procedural_share=1.0, procedural_objects=30,
+                         hard_negatives=True)
+    names = {d for o in gen for d in o.descriptions}
+    it = iter(stream)
+    asked = [texts[i] for _ in range(3) for i in next(it)["q"].tolist() if i >= 0]
+    assert names & set(asked)
+
+
+def test_bench_reports_generated_and_user_catalog_rows(tmp_path):
+    from openmoo.detect import make_detector
+    from openmoo.detect.training.bench import bench_detector, format_report, user_catalog_scenes
+
+    rep = bench_detector({"miniowl": make_detector("miniowl")}, 2, progress=False, catalog_files=(USER_CATALOG,))
+    for name in ("miniowl", "oracle"):
+        for row in ("generated_object", "generated_paraphrase", "generated_absent_rejected", "user_object", "user_paraphrase"):
+            assert rep[name][row]["total"] >= 1, (name, row)
+    text = format_report(rep, {})
+    assert "| generated unseen objects |" in text and "| user catalog objects |" in text
+    assert "user catalog" not in format_report(bench_detector({}, 1, progress=False), {})  # no files, no row
+    bowls = tmp_path / "bowls.yaml"
+    bowls.write_text("format: 1\nobjects:\n  - {id: teal_mixing_bowl, name: teal mixing bowl, category: bowl, color: teal, "
+                     "split: unseen_object, look: {color: teal}, descriptions: [teal mixing bowl, teal bowl, teal dish]}\n")
+    with pytest.raises(ValueError, match="no object to query"):
+        next(user_catalog_scenes((str(bowls),), 1, progress=False))
