@@ -16,6 +16,7 @@
     moo train --data data/paper --policy moo --out runs/moo
     moo eval --policy moo --policy rt1 --skills all --episodes 50 --workers 2 --out results/main
     moo eval --policy moo --skills pick --modality image --out results/pick-image   # exemplar crops (or click)
+    moo serve                           # the web app: http://127.0.0.1:8765 (needs the serve extra)
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ import argparse
 import json
 import sys
 
-from openmoo.argtypes import non_empty, non_negative_int, pixel_point
+from openmoo.argtypes import non_empty, non_negative_int, pixel_point, positive_int
 
 
 def _catalog(args) -> int:
@@ -87,6 +88,19 @@ def _run(args) -> int:
         elif "first_frame" in res:
             print(f"first frame: {res['first_frame']}")
     return 0 if res["success"] else 1
+
+
+def _port(text: str) -> int:
+    port = positive_int(text)
+    if port > 65535:
+        raise argparse.ArgumentTypeError(f"expected a TCP port, 1 to 65535, got {text!r}")
+    return port
+
+
+def _serve(args) -> int:
+    from openmoo.serve import serve
+
+    return serve(host=args.host, port=args.port, workdir=args.workdir)
 
 
 def _bench_expert(args) -> int:
@@ -256,14 +270,14 @@ def _bench_detector(args) -> int:
 
         thresholds = [float(t) for t in args.sweep.split(",")]
         for n, d in dets.items():
-            rows = threshold_sweep(d, thresholds, args.scenes)
+            rows = threshold_sweep(d, thresholds, args.scenes, references=args.sweep_references)
             keys = [k for k in rows[0] if k != "threshold"]
             print(f"{n} (current threshold {d.threshold}), calibration scenes\n| threshold (logit) | " + " | ".join(keys) + " |")
             print("|---|" + "---|" * len(keys))
             for r in rows:
                 print(f"| {r['threshold']:g} | " + " | ".join(f"{100 * r[k]:.1f} %" for k in keys) + " |")
         return 0
-    rep = bench_detector(dets, args.scenes)
+    rep = bench_detector(dets, args.scenes, catalog_files=tuple(args.catalog))
     img = np.random.default_rng(0).integers(0, 256, (128, 128, 3), dtype=np.uint8)
     lat = {f"{n} (128x128, 2 queries, batch 1)": latency_ms(d, img, ["An image of a red soda can", "An image of a blue bowl"]) for n, d in dets.items()}
     if not args.no_owlvit_timing:
@@ -474,7 +488,8 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--no-resume", action="store_true", help="start over instead of continuing an interrupted run in --out")
     ev.add_argument("--modality", default="text", choices=_modalities(),
                     help="how each episode names its objects: text (the instruction's descriptions, default), image (an exemplar "
-                         "crop of each object from another scene, to the detector), click (the centre of its ground-truth box: the dot)")
+                         "crop of each object from another scene, to the detector), click (the centre of its ground-truth box: the dot), "
+                         "pointing (a person's pointing gesture in a picture before the episode, resolved from its pixels)")
     ev.add_argument("--json", action="store_true")
     ev.set_defaults(fn=_eval)
 
@@ -501,8 +516,18 @@ def build_parser() -> argparse.ArgumentParser:
     bdt.add_argument("--detectors", default="miniowl", help=f"comma-separated backends ({_detectors()}) or miniowl weights folders")
     bdt.add_argument("--no-owlvit-timing", action="store_true")
     bdt.add_argument("--sweep", metavar="T1,T2,...", help="instead: hit/rejection rates per score threshold (logits) on calibration scenes")
+    bdt.add_argument("--catalog", action="append", default=[], metavar="FILE",
+                     help="a user catalog file whose objects get rows of their own ('user catalog objects'; repeatable)")
+    bdt.add_argument("--sweep-references", type=non_negative_int, default=0, metavar="N",
+                     help="with --sweep: z-score each query against N reference scenes first (per-query calibration; 0: off)")
     bdt.add_argument("--json", action="store_true")
     bdt.set_defaults(fn=_bench_detector)
+
+    sv = sub.add_parser("serve", help="the web app: choose a scene, say which object (text, click, image), run a policy, watch it")
+    sv.add_argument("--host", default="127.0.0.1", help="address to listen on (default 127.0.0.1: this machine only)")
+    sv.add_argument("--port", type=_port, default=8765, help="default 8765")
+    sv.add_argument("--workdir", metavar="DIR", help="where the app writes scenes and runs (default a temporary folder, removed on exit)")
+    sv.set_defaults(fn=_serve)
 
     bd = sub.add_parser("bench-dataset", help="collection speed (1 and 2 workers), bytes/episode, reader windows/s")
     bd.add_argument("--episodes", type=int, default=40)

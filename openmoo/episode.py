@@ -13,11 +13,13 @@ An :class:`Agent` is told the instruction once, on the first frame (``begin``), 
 observation (``act``). The scripted expert reads privileged state; a learned policy gets its object
 mask from a detector run on that first frame (for the policies that read a mask), exactly as in
 the paper. How the policy is told *which* objects is the agent's query source, asked on that first
-frame: the instruction's descriptions (text, the default), exemplar crops of the objects (image) or
-pixels a person clicked (click), the paper's three modalities, through one grounding path:
+frame: the instruction's descriptions (text, the default), exemplar crops of the objects (image),
+pixels a person clicked (click) or the objects a person points at in a picture of the scene
+(pointing, :mod:`openmoo.pointing`), the paper's modalities, through one grounding path:
 
     agent = PolicyAgent(policy, detector="miniowl", queries=ExemplarQueries("out/exemplars"))
     agent = PolicyAgent(policy, queries=fixed_queries([Click(40, 52)]))   # the dot itself, no detector
+    agent = PolicyAgent(policy, queries=PointingQueries("out/gestures"))  # a person points; the finger's object is the dot
 
 ``on_step(env, obs, step)`` is called with every observation before the step taken from
 it, and once more with the final observation and ``step=None``.
@@ -35,7 +37,9 @@ import numpy as np
 
 from openmoo.detect.base import ImageQuery
 from openmoo.mask import NO_MASK, Click, ObjectNotFound, box_centre, render_mask
+from openmoo.pointing import PointedClick, PointingQueries
 from openmoo.sim.env import TabletopEnv
+from openmoo.spatial import SpatialError
 
 
 @dataclass
@@ -55,7 +59,7 @@ class Grounding:
     names: list[str]  # the instruction's object descriptions, in role order
     boxes: list | None = None  # the detector's best box per object (None: not found), a click's zero-size box; None when no grounding ran
     not_found: str | None = None  # why no mask could be made; the episode then ends before its first step
-    modality: str | None = None  # how the objects were named to the grounding: text, image, click (MODALITIES); None when none ran
+    modality: str | None = None  # how the objects were named: text, image, click, pointing (MODALITIES); None when none ran
     queries: list[str] | None = None  # each object's query in words: its description, "red apple (image query NAME)", ...
 
 
@@ -93,11 +97,25 @@ class ExpertAgent:
 
 # ------------------------------------------------------------------------------ naming the objects
 # A query source is asked on each episode's first frame for one query per instruction object, in
-# role order: a description (str), an exemplar crop (ImageQuery) or a pixel (Click); None where none
-# can be made (that object then counts as not found, as a detector's miss does).
-Query = str | ImageQuery | Click | None
+# role order: a description (str), an exemplar crop (ImageQuery) or a pixel (Click; a PointedClick when
+# read from a pointing gesture); None where none can be made (that object then counts as not found, as a
+# detector's miss does).
+@dataclass(frozen=True)
+class SpatialQuery:
+    """A description that several objects may match plus which of them (an
+    :class:`openmoo.freeform.Reference`: "the soda can on the left"): :func:`ground` asks the detector
+    for every box of ``description`` (and of the reference's anchors), keeps distinct ones and lets
+    :func:`openmoo.spatial.resolve` choose one (or say why none: the episode then does not start)."""
+
+    description: str
+    reference: object  # openmoo.freeform.Reference (duck-typed: kind, ordinal, anchors, phrase)
+
+
+Query = str | ImageQuery | Click | SpatialQuery | None
 QuerySource = Callable[[TabletopEnv, dict], list]
-MODALITIES = ("text", "image", "click")  # the paper's ways to say which object; `moo eval --modality`
+MODALITIES = ("text", "image", "click", "pointing")  # the paper's ways to say which object; `moo eval --modality`
+_KINDS = (("text", str), ("text", SpatialQuery), ("image", ImageQuery), ("pointing", PointedClick), ("click", Click))  # 1st type it is
+SPATIAL_TOP_K = 40  # ranked detections asked per description of a SpatialQuery (before distinct boxes are kept)
 EXEMPLAR_SEED = 4_000_000  # exemplar scenes' seeds: apart from collection, DAgger, bench, evaluation and detector-bench seeds
 EXEMPLAR_MARGIN = 3  # pixels of scene kept around an exemplar's box
 
@@ -188,28 +206,37 @@ class ExemplarQueries:
 def modality_queries(modality: str, detector: str = "miniowl", cache_dir: str | Path | None = None) -> QuerySource:
     """The query source of an evaluation modality, checked against the mask source: ``text`` (the
     instruction's descriptions), ``image`` (:class:`ExemplarQueries`, crops cached under
-    ``cache_dir``), ``click`` (:func:`click_queries`; the detector is not used)."""
+    ``cache_dir``), ``click`` (:func:`click_queries`; the detector is not used), ``pointing``
+    (:class:`~openmoo.pointing.PointingQueries`, gesture frames saved under ``cache_dir``; no detector)."""
     if modality not in MODALITIES:
         raise ValueError(f"unknown modality {modality!r}; valid: {', '.join(MODALITIES)}")
     if modality != "text" and detector == NO_MASK:
         raise ValueError(f"modality {modality} makes a mask, detector {NO_MASK!r} is the no-mask control: choose one")
     if modality == "image" and detector == "oracle":
         raise ValueError("the oracle detector resolves text queries only; modality image needs a learned detector (e.g. miniowl)")
-    return {"text": text_queries, "click": click_queries}.get(modality) or ExemplarQueries(cache_dir)
+    if modality == "image":
+        return ExemplarQueries(cache_dir)
+    if modality == "pointing":
+        return PointingQueries(cache_dir)
+    return {"text": text_queries, "click": click_queries}[modality]
 
 
 def modality_of(queries: list[Query]) -> str:
-    """text, image or click (text+image where an episode mixes descriptions and exemplars)."""
-    kinds = [m for m, t in zip(MODALITIES, (str, ImageQuery, Click)) if any(isinstance(q, t) for q in queries)]
-    return "+".join(kinds) or "none"
+    """text, image, click or pointing (text+image where an episode mixes descriptions and exemplars)."""
+    kinds = {next(m for m, t in _KINDS if isinstance(q, t)) for q in queries if q is not None}
+    return "+".join(m for m in MODALITIES if m in kinds) or "none"
 
 
 def query_label(query: Query, name: str) -> str:
     """The query in words, for records and not-found messages."""
     if isinstance(query, ImageQuery):
         return f"{name} (image query {query.name})"
+    if isinstance(query, PointedClick):
+        return f"{name} (pointed at {query.x:g}, {query.y:g})"
     if isinstance(query, Click):
         return f"{name} (click at {query.x:g}, {query.y:g})"
+    if isinstance(query, SpatialQuery):
+        return f"{query.description} ({query.reference.phrase})"
     return f"{name} (no query)" if query is None else query
 
 
@@ -224,8 +251,76 @@ def ground(detector: str, rgb: np.ndarray, queries: list[Query], seg: np.ndarray
         if not all(isinstance(q, Click) for q in asked):
             raise ValueError(f"clicks name every object of an episode or none; got {modality_of(queries)}")
         return [None if q is None else q.box for q in queries]
+    if any(isinstance(q, SpatialQuery) for q in asked):
+        return _ground_spatial(detector, rgb, queries)
     found = iter(first_frame_boxes(detector, rgb, asked, seg=seg) if asked else [])
     return [None if q is None else next(found) for q in queries]
+
+
+def ranked_boxes(detector, rgb: np.ndarray, descriptions: list[str], top_k: int = SPATIAL_TOP_K) -> list[list]:
+    """Every box the detector ranks for each description (best first; up to ``top_k`` where the
+    backend takes it), in one call."""
+    import inspect
+
+    from openmoo.detect import check_image, get_detector
+    from openmoo.instruction import detector_prompt
+
+    if detector == "oracle" or detector == NO_MASK:
+        raise ValueError(f"a spatial reference ('the soda can on the left') needs every box of a description, from a learned "
+                         f"detector (e.g. miniowl); detector {detector!r} gives none")
+    if detector == "miniowl":  # its found / not-found threshold (0) misses instances a bare noun matches less well
+        det = _spatial_miniowl()
+    else:
+        det = get_detector(detector) if isinstance(detector, str) else detector
+    kw = {"top_k": top_k} if "top_k" in inspect.signature(det.detect).parameters else {}
+    results = det.detect(check_image(rgb), [detector_prompt(d) for d in descriptions], **kw)
+    return [[d.box_xyxy for d in r.detections] for r in results]
+
+
+# miniowl's logit threshold for the boxes a spatial reference chooses among: a bare noun ("soda can")
+# scores the category's instances lower than their own names; on 70 bench scenes threshold 0 resolved
+# 48 %, -1.5 66 %, -3 77 % (python -m openmoo.spatial_scenes --bench)
+SPATIAL_MINIOWL_THRESHOLD = -3.0
+_SPATIAL_DETECTORS: dict = {}
+
+
+def _spatial_miniowl():
+    from openmoo.detect import make_detector
+
+    if "miniowl" not in _SPATIAL_DETECTORS:
+        _SPATIAL_DETECTORS["miniowl"] = make_detector("miniowl", threshold=SPATIAL_MINIOWL_THRESHOLD)
+    return _SPATIAL_DETECTORS["miniowl"]
+
+
+def _ground_spatial(detector, rgb: np.ndarray, queries: list[Query]) -> list:
+    """Descriptions, exemplars and spatial queries: every description's ranked boxes in one detector
+    call, distinct instances kept, each reference resolved ("other" last: it excludes the box chosen
+    for the instruction's other object). Raises SpatialError when a reference cannot be satisfied."""
+    from openmoo.spatial import distinct, resolve
+
+    if any(isinstance(q, ImageQuery) for q in queries):
+        raise ValueError("a spatial reference and an image query in one episode: give the objects as text")
+    texts: list[str] = []
+    for q in queries:
+        if isinstance(q, SpatialQuery):
+            texts += [q.description, *q.reference.anchors]
+        elif isinstance(q, str):
+            texts.append(q)
+    texts = list(dict.fromkeys(texts))
+    ranked = dict(zip(texts, ranked_boxes(detector, rgb, texts)))
+    h, w = rgb.shape[:2]
+    boxes: list = [None] * len(queries)
+    order = sorted(range(len(queries)), key=lambda k: isinstance(queries[k], SpatialQuery) and queries[k].reference.kind == "other")
+    for k in order:
+        q = queries[k]
+        if isinstance(q, str):
+            boxes[k] = ranked[q][0] if ranked[q] else None
+        elif isinstance(q, SpatialQuery):
+            cands = distinct(ranked[q.description])
+            anchors = [ranked[a][0] if ranked[a] else None for a in q.reference.anchors]
+            exclude = next((boxes[j] for j in range(len(queries)) if j != k and boxes[j] is not None), None)
+            boxes[k] = cands[resolve(q.reference, cands, (w, h), anchors=anchors, exclude=exclude, name=q.description)]
+    return boxes
 
 
 class PolicyAgent:
@@ -254,7 +349,11 @@ class PolicyAgent:
                 raise ValueError(f"{ins.text!r} names {len(g.names)} object(s); got {len(queries)} queries")
             g.modality, g.queries = modality_of(queries), [query_label(q, n) for q, n in zip(queries, g.names)]
             seg = env.render_seg() if self.detector == "oracle" else None
-            g.boxes = ground(self.detector, obs["rgb"], queries, seg=seg)
+            try:
+                g.boxes = ground(self.detector, obs["rgb"], queries, seg=seg)
+            except SpatialError as e:  # "the second soda can from the left" with one found: said, not guessed
+                g.boxes, g.not_found = [None] * len(queries), str(e)
+                return g
             try:
                 mask = render_mask(g.boxes, self.image_size, env.image_size, g.queries)
             except ObjectNotFound as e:
@@ -401,8 +500,8 @@ class EpisodeVideo:
         g = result.grounding
         if g.boxes is None:
             header = result.agent
-        elif g.modality == "click":
-            header = "clicks = mask dots"
+        elif g.modality in ("click", "pointing"):
+            header = "clicks = mask dots" if g.modality == "click" else "pointed at = mask dots"
         else:
             header = "detections + mask dots" if g.modality == "text" else f"{g.modality} queries: detections + mask dots"
         out = [caption(self.first_frame(result), [result.instruction, header])] * 6
@@ -430,5 +529,6 @@ class EpisodeVideo:
 
 
 __all__ = ["MODALITIES", "Agent", "Click", "EpisodeResult", "EpisodeVideo", "ExemplarQueries", "ExpertAgent", "Grounding", "ImageQuery",
-           "PolicyAgent", "Query", "QuerySource", "RelabelledAgent", "Step", "click_queries", "fixed_queries", "ground", "make_agent",
-           "modality_of", "modality_queries", "policy_label", "query_label", "run_episode", "text_queries"]
+           "PointedClick", "PointingQueries", "PolicyAgent", "Query", "QuerySource", "RelabelledAgent", "SpatialQuery", "Step", "click_queries",
+           "fixed_queries", "ground", "make_agent", "modality_of", "modality_queries", "policy_label", "query_label", "run_episode",
+           "text_queries"]

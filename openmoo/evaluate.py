@@ -16,8 +16,10 @@ reason "object not found".
 The modality says how each episode names its objects to the policy's grounding: ``text`` (the
 instruction's descriptions, to the detector), ``image`` (an exemplar crop of each object from another
 scene, to the detector: :class:`openmoo.episode.ExemplarQueries`, crops kept under
-``OUT/<policy>/exemplars``) or ``click`` (the centre of each object's ground-truth box in the first
-frame, the dot itself, no detector).
+``OUT/<policy>/exemplars``), ``click`` (the centre of each object's ground-truth box in the first
+frame, the dot itself, no detector) or ``pointing`` (a simulated person points at each object in a
+gesture frame of the first state, and the object the finger meets in that picture is the dot, no
+detector: :class:`openmoo.pointing.PointingQueries`, frames kept under ``OUT/<policy>/gestures``).
 
 Output folder, per policy (``OUT/<policy>/``):
     episodes.jsonl   one line per finished episode (resuming skips these)
@@ -66,7 +68,7 @@ class Job:
 _STATE: dict = {}
 
 
-def _init_worker(policy_ref: str, detector: str, modality: str, exemplar_dir: str | None, seed: int, video_dir: str | None,
+def _init_worker(policy_ref: str, detector: str, modality: str, cache_dir: str | None, seed: int, video_dir: str | None,
                  videos_per_cell: int, threads: int) -> None:
     os.environ.setdefault("LP_NUM_THREADS", "1")
     import torch
@@ -74,7 +76,7 @@ def _init_worker(policy_ref: str, detector: str, modality: str, exemplar_dir: st
     if threads:
         torch.set_num_threads(threads)
     _STATE.clear()
-    queries = modality_queries(modality, detector, exemplar_dir)
+    queries = modality_queries(modality, detector, cache_dir)
     _STATE.update(agent=make_agent(policy_ref, detector, queries), seed=seed, video_dir=video_dir, videos=videos_per_cell, envs={},
                   videos_written={})
 
@@ -167,7 +169,7 @@ def evaluate(
     modality: str = "text",
 ) -> dict:
     """Evaluate one policy (a shipped name, a checkpoint folder, or "expert"); returns the summary.
-    ``modality`` (text, image, click) says how each episode names its objects (see the module docstring).
+    ``modality`` (text, image, click, pointing) says how each episode names its objects (see the module docstring).
 
     With ``out``, finished episodes go to ``out/episodes.jsonl`` as they finish and a rerun with the
     same settings continues where it stopped; ``videos`` successes and failures per cell (and per
@@ -213,8 +215,9 @@ def evaluate(
     wanted = {(sk, sp, variant, k) for k in range(episodes) for sk in skills for sp in splits}
     records = [r for r in records if (r["skill"], r["split"], r["variant"], r["k"]) in wanted]
     video_dir = str(out / "videos") if out is not None and videos > 0 else None
-    exemplar_dir = str(out / "exemplars") if out is not None and modality == "image" else None
-    init = (policy, detector, modality, exemplar_dir, seed, video_dir, videos, threads)
+    kept = {"image": "exemplars", "pointing": "gestures"}.get(modality)  # what a modality's query source keeps to look at
+    cache_dir = str(out / kept) if out is not None and kept else None
+    init = (policy, detector, modality, cache_dir, seed, video_dir, videos, threads)
     bar = tqdm(total=len(wanted), initial=len(records), desc=f"eval {policy}", unit="ep", disable=not progress)
 
     def take(rec: dict) -> None:

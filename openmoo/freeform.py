@@ -51,6 +51,10 @@ from openmoo.instruction import EXAMPLES, TEMPLATES, Instruction, InstructionErr
 # margin guards near ties; at this threshold it decides nothing on the tuning set.
 THRESHOLD = 0.5
 MARGIN = 0.04
+# "pick / grab / knock over the can next to the bowl" reads "next to the bowl" as which can when the
+# verb is at least this close to a one-object skill's (and MARGIN closer than to moving it there);
+# "position the can alongside the bowl" (0.62 to "place upright") stays move_near.
+ONE_OBJECT_VERB = 0.8
 
 # Per skill, the canonical verb phrases the encoder compares against (objects left out: the bare
 # verb phrase separates synonyms from unrelated verbs far better than "verb it" does).
@@ -136,6 +140,247 @@ RELATION_SKILL = {"near": "move_near", "into": "place_into", "with": "place_into
 _FILL_VERBS = frozenset(("fill", "fills", "filled", "filling", "load", "loads", "loaded", "loading", "stuff"))
 
 
+# --- spatial and comparative references ("the second soda can from the left") -------------------
+# Directions are the fixed head camera's (openmoo/camera.py: it looks at the table from the robot's
+# side, +x to its right, +y away from it): left / right as seen in the image, front = nearest the
+# camera (and the robot, which reaches in from the camera side: the bottom of the image), back =
+# farthest from it (the top of the image). "The nearest / closest soda can" with no object after it
+# means nearest the camera (front), "the farthest" farthest from it (back).
+REFERENCE_KINDS = ("left", "right", "front", "back", "biggest", "smallest", "near", "far", "between", "other")
+ORDINAL_WORDS = {"first": 1, "second": 2, "third": 3, "fourth": 4, "fifth": 5, "1st": 1, "2nd": 2, "3rd": 3, "4th": 4, "5th": 5}
+_ORDINAL_SAY = {1: "first", 2: "second", 3: "third", 4: "fourth", 5: "fifth"}
+_SIDES = {"left": "left", "right": "right", "front": "front", "back": "back", "rear": "back"}
+_SUPERLATIVE_SIDES = {"leftmost": "left", "rightmost": "right", "frontmost": "front", "foremost": "front", "backmost": "back",
+                      "rearmost": "back", "hindmost": "back", "nearest": "front", "closest": "front", "farthest": "back",
+                      "furthest": "back"}
+_SIZES = {"biggest": "biggest", "largest": "biggest", "bigger": "biggest", "larger": "biggest", "smallest": "smallest",
+          "tiniest": "smallest", "smaller": "smallest"}
+_TO_VIEWER = frozenset(("me", "you", "us", "robot", "camera", "gripper", "arm", "viewer"))  # "closest to me": front
+# Words that can only be part of a reference here: one left over after the references are read is
+# refused, never taken as (part of) an object's description.
+REFERENCE_WORDS = (frozenset(ORDINAL_WORDS) | frozenset(_SUPERLATIVE_SIDES) | frozenset(_SIZES)
+                   | {"left", "other", "middle", "centre", "center", "another", "last", "between", "rear"})
+# "pick the can next to the bowl" (one-object verb): which can; "move the can next to the bowl": move_near.
+NEAR_REFERENCE_WORDS = frozenset(("next to", "right next to", "beside", "besides", "by", "near", "near to", "close to",
+                                  "close by", "alongside", "adjacent to"))
+_CLAUSE = frozenset(("that", "which", "is", "are", "thats", "sits", "stands", "lies"))  # "the can that is on the left"
+
+
+class ReferenceError(InstructionError):
+    """A reference the parser found but cannot read ('the second soda can', 'the one on the left')."""
+
+
+@dataclass(frozen=True)
+class Reference:
+    """Which one of the objects matching a description: ``kind`` (REFERENCE_KINDS), the ``ordinal``-th
+    from that side or in that order (1 = the leftmost, the biggest, ...), and for near / far / between
+    the descriptions of the objects it is placed by (one, or two for between)."""
+
+    kind: str
+    ordinal: int = 1
+    anchors: tuple[str, ...] = ()
+
+    def __post_init__(self):
+        if self.kind not in REFERENCE_KINDS:
+            raise ValueError(f"unknown reference kind {self.kind!r}; valid: {', '.join(REFERENCE_KINDS)}")
+        need = {"near": 1, "far": 1, "between": 2}.get(self.kind, 0)
+        if len(self.anchors) != need:
+            raise ValueError(f"a {self.kind} reference takes {need} anchor object(s), got {self.anchors!r}")
+        if not (isinstance(self.ordinal, int) and 1 <= self.ordinal <= 5) or (self.ordinal > 1 and self.kind not in _ORDERED):
+            raise ValueError(f"ordinal {self.ordinal!r}: 1-5 for {', '.join(_ORDERED)}, 1 otherwise")
+
+    @property
+    def phrase(self) -> str:
+        """In words, for 'understood: ...': 'the one on the left', 'the second from the left'."""
+        k, n = self.kind, self.ordinal
+        if k in _SIDES_SAID:
+            return f"the {_ORDINAL_SAY[n]} from the {k}" if n > 1 else f"the one {_SIDES_SAID[k]}"
+        if k in ("biggest", "smallest"):
+            return f"the {_ORDINAL_SAY[n]} {k} one" if n > 1 else f"the {k} one"
+        if k == "near":
+            return f"the one nearest to the {self.anchors[0]}"
+        if k == "far":
+            return f"the one farthest from the {self.anchors[0]}"
+        if k == "between":
+            return f"the one between the {self.anchors[0]} and the {self.anchors[1]}"
+        return "the other one"
+
+    def say(self, description: str) -> str:
+        """The object with this reference in English that :func:`understand` reads back."""
+        k, n = self.kind, self.ordinal
+        if k in _SIDES_SAID:
+            return f"the {_ORDINAL_SAY[n]} {description} from the {k}" if n > 1 else f"the {description} {_SIDES_SAID[k]}"
+        if k in ("biggest", "smallest"):
+            return f"the {_ORDINAL_SAY[n]} {k} {description}" if n > 1 else f"the {k} {description}"
+        if k == "other":
+            return f"the other {description}"
+        return f"the {description} {self.phrase.removeprefix('the one ')}"
+
+
+_ORDERED = ("left", "right", "front", "back", "biggest", "smallest")
+_SIDES_SAID = {"left": "on the left", "right": "on the right", "front": "at the front", "back": "at the back"}
+
+
+@dataclass
+class _Ref:
+    """A reference found in the words, before it is attached to its object."""
+
+    kind: str | None  # None: an ordinal still waiting for its side ("the second can" ... "from the left")
+    ordinal: int = 1
+    anchors: tuple[str, ...] = ()
+    attach: str = "next"  # next: modifies the object phrase after it (pre-modifier); prev: the one before
+    words: str = ""
+
+
+def _content(w: str) -> bool:
+    return bool(w) and w not in FUNCTION and w not in REFERENCE_WORDS and not w.startswith("\x00")
+
+
+def _phrase_at(words: list[str], i: int) -> tuple[str, int]:
+    """The object phrase starting at ``i`` (articles skipped): its words and the index after it."""
+    while i < len(words) and words[i] in ARTICLES:
+        i += 1
+    j = i
+    while j < len(words) and _content(words[j]):
+        j += 1
+    return " ".join(words[i:j]), j
+
+
+def _find_references(words: list[str]) -> tuple[list[str], list[_Ref]]:
+    """Replace every reference expression in ``words`` by a placeholder token ('\\x00k', function
+    kind), returning the new words and the references in order. A word of REFERENCE_WORDS that fits
+    no pattern is left in place (and refused later)."""
+    out: list[str] = []
+    refs: list[_Ref] = []
+
+    def add(ref: _Ref) -> None:
+        out.append(f"\x00{len(refs)}")
+        refs.append(ref)
+
+    def after_object() -> bool:  # a post-modifier follows an object phrase ("the can [that is] on the left")
+        k = len(out)
+        while k and out[k - 1] in _CLAUSE:
+            k -= 1
+        return k > 0 and _content(out[k - 1])
+
+    def drop_clause() -> None:
+        while out and out[-1] in _CLAUSE:
+            out.pop()
+
+    i, n = 0, len(words)
+    while i < n:
+        w = words[i]
+        nxt = words[i + 1] if i + 1 < n else ""
+        # --- pre-modifiers: "the [second] leftmost / biggest / left / other soda can"
+        if w in ORDINAL_WORDS and (nxt in _SUPERLATIVE_SIDES or nxt in _SIZES) and i + 2 < n and _content(words[i + 2]):
+            kind = _SUPERLATIVE_SIDES.get(nxt) or _SIZES[nxt]
+            add(_Ref(kind, ORDINAL_WORDS[w], words=f"{w} {nxt}"))
+            i += 2
+            continue
+        if w in ORDINAL_WORDS and _content(nxt):
+            add(_Ref(None, ORDINAL_WORDS[w], words=w))
+            i += 1
+            continue
+        if w in _SUPERLATIVE_SIDES and _content(nxt):
+            desc, j = _phrase_at(words, i + 1)
+            rel = words[j] if j < n else ""
+            if w in ("nearest", "closest", "farthest", "furthest") and rel in ("to", "from"):  # "the nearest can to the bowl"
+                anchor, k = _phrase_at(words, j + 1)
+                near = w in ("nearest", "closest")
+                if anchor or (k < n and words[k] in _TO_VIEWER):
+                    out.extend(words[i + 1 : j])  # the object itself, then its reference
+                    if anchor and anchor.split()[-1] not in _TO_VIEWER:
+                        add(_Ref("near" if near else "far", anchors=(anchor,), attach="prev", words=" ".join(words[i:k])))
+                    else:
+                        add(_Ref("front" if near else "back", attach="prev", words=" ".join(words[i:k + (not anchor)])))
+                        k += not anchor
+                    i = k
+                    continue
+            add(_Ref(_SUPERLATIVE_SIDES[w], words=w))
+            i += 1
+            continue
+        if w in _SIZES and _content(nxt):
+            add(_Ref(_SIZES[w], words=w))
+            i += 1
+            continue
+        if w in _SIDES and out and out[-1] in ("the", "this", "that") and _content(nxt) and nxt not in SCENE_WORDS:
+            add(_Ref(_SIDES[w], words=w))
+            i += 1
+            continue
+        if w == "other" and out and out[-1] == "the" and _content(nxt):
+            add(_Ref("other", words="other"))
+            i += 1
+            continue
+        # --- post-modifiers: "the soda can on the left / at the back / nearest to the bowl / between X and Y"
+        if after_object():
+            m = _side_phrase(words, i)
+            if m is not None:
+                kind, j, from_ = m
+                drop_clause()
+                add(_Ref(kind, attach="prev", words=" ".join(words[i:j]) + (" (from)" if from_ else "")))
+                i = j
+                continue
+            if w in ("nearest", "closest", "farthest", "furthest"):
+                near = w in ("nearest", "closest")
+                j = i + 1 + (nxt in ("to", "from"))
+                anchor, k = _phrase_at(words, j)
+                if not anchor and k < n and words[k] in _TO_VIEWER:
+                    anchor, k = "", k + 1
+                elif anchor and anchor.split()[-1] in _TO_VIEWER:
+                    anchor = ""
+                elif not anchor:
+                    i += 1
+                    out.append(w)  # refused later: nearest to what?
+                    continue
+                drop_clause()
+                if anchor:
+                    add(_Ref("near" if near else "far", anchors=(anchor,), attach="prev", words=" ".join(words[i:k])))
+                else:
+                    add(_Ref("front" if near else "back", attach="prev", words=" ".join(words[i:k])))
+                i = k
+                continue
+            if w == "between":
+                a, j = _phrase_at(words, i + 1)
+                if a and j < n and words[j] == "and":
+                    b, k = _phrase_at(words, j + 1)
+                    if b:
+                        drop_clause()
+                        add(_Ref("between", anchors=(a, b), attach="prev", words=" ".join(words[i:k])))
+                        i = k
+                        continue
+        out.append(w)
+        i += 1
+    return out, refs
+
+
+def _side_phrase(words: list[str], i: int) -> tuple[str, int, bool] | None:
+    """'on / to / at / in / from [the] [far / very] left|right|front|back [side / end / hand side]' or
+    'in front' at ``i``, not followed by 'of' (that is relative to another object, refused): (kind,
+    index after it, whether it said 'from')."""
+    n = len(words)
+    if i + 1 < n and words[i] == "in" and words[i + 1] == "front":
+        j = i + 2
+        return None if j < n and words[j] == "of" else ("front", j, False)
+    if words[i] not in ("on", "to", "at", "in", "from", "towards", "toward"):
+        return None
+    j = i + 1
+    if j < n and words[j] == "the":
+        j += 1
+    if j < n and words[j] in ("far", "very"):
+        j += 1
+    if j >= n or words[j] not in _SIDES:
+        return None
+    kind = _SIDES[words[j]]
+    j += 1
+    for tail in (("hand", "side"), ("side",), ("end",)):
+        if tuple(words[j : j + len(tail)]) == tail:
+            j += len(tail)
+            break
+    if j < n and words[j] == "of":
+        return None
+    return kind, j, words[i] == "from"
+
+
 @dataclass(frozen=True)
 class Understood:
     """What :func:`understand` read: the canonical instruction and how sure it is."""
@@ -144,6 +389,13 @@ class Understood:
     confidence: float  # cosine of the verb phrase to ``matched``; 1.0 for a canonical template
     verb_phrase: str  # the words that were not objects, as compared ('' for a canonical template)
     matched: str  # the nearest canonical verb phrase, or the template for a canonical instruction
+    # per instruction object, which of the objects matching its description it is ("the soda can on
+    # the left"), None where the description alone says it; () is read as no reference anywhere
+    references: tuple[Reference | None, ...] = ()
+
+    def __post_init__(self):
+        refs = tuple(self.references) + (None,) * (len(self.instruction.objects) - len(self.references))
+        object.__setattr__(self, "references", refs[: len(self.instruction.objects)])
 
     @property
     def skill(self) -> str:
@@ -157,9 +409,23 @@ class Understood:
     def text(self) -> str:
         return self.instruction.text
 
+    @property
+    def described(self) -> str:
+        """The canonical instruction with each reference after its object: 'pick soda can (the one on the left)'."""
+        return self.instruction.verb.format(*(o if r is None else f"{o} ({r.phrase})" for o, r in zip(self.objects, self.references)))
+
+    @property
+    def spoken(self) -> str:
+        """The canonical instruction with the references said in English, which :func:`understand`
+        reads back to the same instruction and references ('pick the soda can on the left'); the
+        canonical text itself where there are none."""
+        if not any(self.references):
+            return self.text
+        return self.instruction.verb.format(*(o if r is None else r.say(o) for o, r in zip(self.objects, self.references)))
+
     def __str__(self) -> str:
         how = "template" if not self.verb_phrase else f"{self.verb_phrase!r} ~ {self.matched!r}, confidence {self.confidence:.2f}"
-        return f"understood: {self.text} ({how})"
+        return f"understood: {self.described} ({how})"
 
 
 @dataclass
@@ -170,6 +436,11 @@ class _Reading:
     verb_phrase: str = ""
     relation: str | None = None  # near / into / with / other
     relation_words: str = ""
+    references: list = field(default_factory=list)  # per object: Reference or None
+    reference_error: str | None = None  # a reference that was found but cannot be read
+    lead: str = ""  # the verb phrase's words before the first object ("pick up"), between two, after the last ("over")
+    between: str = ""
+    tail: str = ""
 
 
 def understand(text: str, threshold: float = THRESHOLD, margin: float = MARGIN) -> Understood:
@@ -180,6 +451,10 @@ def understand(text: str, threshold: float = THRESHOLD, margin: float = MARGIN) 
     if canonical is not None:
         return Understood(canonical, 1.0, "", canonical.verb)
     reading = _read(text)
+    if reading.reference_error:
+        _refuse(text, reading, reading.reference_error, ReferenceError)
+    if len(reading.objects) == 2 and reading.relation == "near" and reading.relation_words in NEAR_REFERENCE_WORDS:
+        _near_as_reference(text, reading, threshold, margin)
     if not reading.objects:
         _refuse(text, reading, "it names no object (say which, e.g. 'the red apple')")
     if len(reading.objects) > 2:
@@ -216,11 +491,65 @@ def understand(text: str, threshold: float = THRESHOLD, margin: float = MARGIN) 
     if confidence < threshold:
         _refuse(text, reading, f"{compared!r} is not close enough to any way of saying what to do (nearest: {skill} "
                                f"{matched!r} at {confidence:.2f} < threshold {threshold:.2f})")
+    refs = reading.references[::-1] if reading.relation == "with" else reading.references
+    _check_references(text, reading, objects, refs)
     try:
-        ins = make(skill, *objects)
+        if len(objects) == 2 and objects[0] == objects[1] and all(refs):  # "the soda can on the left ... the other soda can"
+            make(skill, objects[0], objects[1] + " ")  # every check but the one the references answer
+            ins = Instruction(skill, TEMPLATES[skill], tuple(objects))
+        else:
+            ins = make(skill, *objects)
     except InstructionError as e:  # the same object twice
         raise InstructionError(f"instruction {text!r}, read as {skill} of {', '.join(map(repr, objects))}: {e}") from None
-    return Understood(ins, confidence, compared, matched)
+    return Understood(ins, confidence, compared, matched, tuple(refs))
+
+
+def _near_as_reference(text: str, reading: _Reading, threshold: float, margin: float) -> None:
+    """'pick the can next to the bowl': a verb that is clearly one of a one-object skill (cosine at least
+    ``ONE_OBJECT_VERB``, and ``margin`` above the nearest way of moving an object somewhere), with
+    nothing but the relation between the objects: the bowl says which can, and there is one object.
+    Anything else ('move / put / place / bring the can next to the bowl', 'grab X and put it beside
+    Y') is left to the two-object reading, move_near, as before references existed."""
+    between = [w for w in reading.between.split() if w not in reading.relation_words.split()]
+    phrase = " ".join(p for p in (reading.lead, reading.tail) if p)
+    if between or not phrase or not re.fullmatch(r"[a-z ]+", phrase):
+        return
+    one = max((_nearest(phrase, CANONICAL[s]) + (s,) for s in CANONICAL if s not in TWO_OBJECTS), key=lambda t: t[0])
+    move = _nearest(phrase, _move_phrases())
+    if one[0] < max(threshold, ONE_OBJECT_VERB) or one[0] < move[0] + margin:
+        return
+    target, anchor = reading.objects
+    if reading.references[0] is not None or reading.references[1] is not None:
+        _refuse(text, reading, f"'{reading.relation_words} the {anchor}' says which {target}; give it no other reference", ReferenceError)
+    reading.objects = [target]
+    reading.references = [Reference("near", 1, (anchor,))]
+    reading.relation, reading.relation_words = None, ""
+    reading.verb_phrase = phrase
+
+
+@functools.lru_cache(maxsize=1)
+def _move_phrases() -> tuple[str, ...]:
+    """The verb phrases of move_near and place_into: those that carry an object to another."""
+    return CANONICAL["move_near"] + CANONICAL["place_into"]
+
+
+def _check_references(text: str, reading: _Reading, objects: list[str], refs: list) -> None:
+    """'the other X' needs the other object to be an X said some other way; two objects with the same
+    description need a reference each (which X moves near which?)."""
+    for k, r in enumerate(refs):
+        if r is None or r.kind != "other":
+            continue
+        other = 1 - k if len(objects) == 2 else None
+        if other is None or objects[other] != objects[k] or refs[other] is None or refs[other].kind == "other":
+            _refuse(text, reading, f"'the other {objects[k]}': other than which? Say which {objects[k]} another way, e.g. "
+                                   f"{Reference('left').say(objects[k])!r}", ReferenceError)
+    if len(objects) == 2 and objects[0] == objects[1] and not all(refs):
+        _refuse(text, reading, f"it names {objects[0]!r} twice: say which is which, e.g. "
+                               f"{Reference('left').say(objects[0])!r} and {Reference('other').say(objects[0])!r}", ReferenceError)
+    for r in refs:
+        for a in (r.anchors if r is not None else ()):
+            if a in objects:
+                _refuse(text, reading, f"{r.phrase!r}: the {a} it is placed by is also an object of the instruction", ReferenceError)
 
 
 def _canonical(text: str) -> Instruction | None:
@@ -231,7 +560,7 @@ def _canonical(text: str) -> Instruction | None:
         ins = parse(text)
     except InstructionError:
         return None
-    plain = all(re.fullmatch(r"[\w'\u2019-]+( [\w'\u2019-]+)*", o) and not any(w in FUNCTION for w in _words(o))
+    plain = all(re.fullmatch(r"[\w'\u2019-]+( [\w'\u2019-]+)*", o) and not any(w in FUNCTION or w in REFERENCE_WORDS for w in _words(o))
                 for o in ins.objects)
     return ins if plain else None
 
@@ -266,17 +595,17 @@ def _strip(words: list[str]) -> list[str]:
 def _read(text: str) -> _Reading:
     """Split normalised words into object phrases (runs of words outside the closed vocabulary) and
     the verb phrase (the rest, articles dropped), and find the relation between two objects."""
-    words = _strip(_words(text))
+    words, refs = _find_references(_strip(_words(text)))
     reading = _Reading()
     if not words:
         return reading
-    kinds = ["f" if w in FUNCTION else "c" for w in words]
+    kinds = ["f" if w in FUNCTION or w.startswith("\x00") else "c" for w in words]
     # The first word is the verb ("snatch the ball") unless the sentence opens with its object
     # ("the orange goes in the bin", "orange goes in bin"): then the object's run is followed by a
     # subject verb.
     if kinds[0] == "c":
         first_f = next((i for i, k in enumerate(kinds) if k == "f"), len(words))
-        rest = words[first_f:]
+        rest = [w for w in words[first_f:] if not w.startswith("\x00")]
         if not (rest and rest[0] in SUBJECT_VERBS):
             kinds[0] = "f"
     runs: list[tuple[str, list[str]]] = []
@@ -295,17 +624,67 @@ def _read(text: str) -> _Reading:
     reading.objects = [" ".join(ws) for k, ws in merged if k == "c"]
     phrase: list[str] = []
     n_obj = 0
+    found: list[list[_Ref]] = [[] for _ in reading.objects]
+    lead: list[str] = []
+    between: list[str] = []
+    tail: list[str] = []
     for k, ws in merged:
         if k == "c":
             n_obj += 1
             continue
+        for w in ws:
+            if w.startswith("\x00"):
+                ref = refs[int(w[1:])]
+                at = n_obj - 1 if ref.attach == "prev" else n_obj
+                if 0 <= at < len(found):
+                    found[at].append(ref)
+                else:
+                    reading.reference_error = f"{ref.words!r} says which one of an object, but it follows no object"
+        ws = [w for w in ws if not w.startswith("\x00")]
         if n_obj == 1 and len(reading.objects) == 2:  # the words between the two objects hold the relation
             reading.relation, reading.relation_words = _relation(ws)
-        phrase.extend(w for w in ws if w not in ARTICLES)
+        plain = [w for w in ws if w not in ARTICLES]
+        phrase.extend(plain)
+        if n_obj == 0:
+            lead.extend(plain)
+        elif n_obj == len(reading.objects):
+            tail.extend(plain)
+        else:
+            between.extend(plain)
+    reading.lead, reading.between, reading.tail = " ".join(lead), " ".join(between), " ".join(tail)
+    for o, rs in zip(reading.objects, found):
+        ref, why = _combine(o, rs)
+        reading.references.append(ref)
+        reading.reference_error = reading.reference_error or why
+    left_over = [w for w in words if w in REFERENCE_WORDS]
+    if left_over and reading.objects and not reading.reference_error:
+        reading.reference_error = (f"{left_over[0]!r} reads as part of a reference to an object, but not one of the forms "
+                                   "known (e.g. 'the soda can on the left', 'the second soda can from the left', 'the leftmost "
+                                   "soda can', 'the biggest soda can', 'the soda can nearest to the bowl', 'the soda can between "
+                                   "the bowl and the plate', 'the other soda can')")
     if reading.relation == "with" and not (set(phrase) & _FILL_VERBS):
         reading.relation = "other"  # "hit the can with the ball": only "fill Y with X" reverses the objects
     reading.verb_phrase = " ".join(_last_clause(phrase))
     return reading
+
+
+def _combine(obj: str, refs: list[_Ref]) -> tuple[Reference | None, str | None]:
+    """The one reference of an object from what was found around it (an ordinal before it and a side
+    after it: 'the second can from the left'), or why there is none."""
+    if not refs:
+        return None, None
+    kinds = [r for r in refs if r.kind is not None]
+    ordinals = [r for r in refs if r.kind is None]
+    said = " ... ".join(r.words for r in refs)
+    if len(kinds) > 1 or len(ordinals) > 1:
+        return None, f"{obj!r} has more than one reference ({said}); give one"
+    if not kinds:
+        return None, f"{said!r} {obj}: counted from where? (e.g. 'the {said} {obj} from the left')"
+    ref = kinds[0]
+    ordinal = ordinals[0].ordinal if ordinals else ref.ordinal
+    if ordinals and ref.kind not in _ORDERED:
+        return None, f"{said!r}: an ordinal counts from a side or by size (from the left, ..., biggest), not {ref.kind}"
+    return Reference(ref.kind, ordinal, ref.anchors), None
 
 
 def _places(runs: list[tuple[str, list[str]]]) -> list[tuple[str, list[str]]]:
@@ -382,12 +761,13 @@ def _templates() -> str:
     return "\n".join(f"  {t:22s} e.g. {EXAMPLES[s]!r}" for s, t in TEMPLATES.items())
 
 
-def _refuse(text: str, reading: _Reading, why: str):
+def _refuse(text: str, reading: _Reading, why: str, error: type[InstructionError] = InstructionError):
     seen = [f"objects {reading.objects}" if reading.objects else "no objects",
             f"verb phrase {reading.verb_phrase!r}" if reading.verb_phrase else "no verb phrase"]
     if reading.relation_words:
         seen.append(f"relation {reading.relation_words!r}")
-    raise InstructionError(f"instruction {text!r} matches none of the templates and was not understood as free text: {why}. "
+    seen += [f"{o!r}: {r.phrase}" for o, r in zip(reading.objects, reading.references) if r is not None]
+    raise error(f"instruction {text!r} matches none of the templates and was not understood as free text: {why}. "
                            f"Understood: {', '.join(seen)}. Rephrase, or write one of the templates:\n{_templates()}")
 
 

@@ -56,18 +56,13 @@ def run_instruction(
 ) -> dict:
     if not isinstance(seed, numbers.Integral) or seed < 0:  # gymnasium raises its own, non-ValueError, error
         raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
-    ins = parse(text) if strict else understand(text).instruction  # free text -> its canonical instruction
+    understood = None if strict else understand(text)
+    ins = parse(text) if strict else understood.instruction  # free text -> its canonical instruction
     catalog = load_catalog(catalog_files)
-    specs = [catalog.get(name) for name in ins.objects]
-    if len(specs) == 2 and specs[0].id == specs[1].id:  # e.g. "move red soda can near red_soda_can": one object twice
-        raise InstructionError(f"instruction {text!r}: {ins.objects[0]!r} and {ins.objects[1]!r} are the same object "
-                               f"({specs[0].id}); the two objects of {ins.skill} must differ")
-    in_scene = {s.id for s in specs}
-    for name in distractors or ():
-        o = catalog.get(name)
-        if o.id in in_scene:
-            raise ValueError(f"distractor (--scene-objects) {name!r} is {o.id}, already in the scene; a scene holds each object once")
-        in_scene.add(o.id)
+    spatial = understood is not None and any(understood.references)
+    if spatial:  # "the soda can on the left": a scene with other soda cans, only the reference tells them apart
+        return _run_spatial(understood, catalog, policy, detector, seed, variant, video, video_size, image_queries, clicks, distractors)
+    options = scene_options(ins, catalog, distractors)
     queries = _queries(ins, policy, detector, image_queries, clicks)
     agent = make_agent(policy, detector, None if queries is None else fixed_queries(queries))
     if queries is not None and not agent.policy.uses_mask:
@@ -75,12 +70,16 @@ def run_instruction(
                          "(moo, vima_like)")
     if clicks:
         _check_clicks(queries, agent.image_size)
-    env = TabletopEnv(skill=ins.skill, split=_split_of(specs[0]), variant=variant, catalog=catalog, image_size=agent.image_size)
-    options = {"objects": [s.id for s in specs]}
-    if distractors:
-        options["distractors"] = distractors
+    env = scene_env(ins, catalog, variant, agent.image_size)
     recorder = EpisodeVideo(size=video_size) if video else None
     r = run_episode(env, agent, seed, options, on_step=recorder)
+    result = _record(r, policy, seed, detector, queries, recorder, video)
+    env.close()
+    return result
+
+
+def _record(r, policy: str, seed: int, detector: str, queries: list | None, recorder, video) -> dict:
+    """What `moo run` reports of an episode (and the video and first frame it writes)."""
     result = {"instruction": r.instruction, "skill": r.skill, "policy": policy, "seed": seed, "objects": r.objects,
               "success": r.success, "reason": r.reason, "steps": r.steps, "failure": r.failure, "not_found": r.not_found}
     g = r.grounding
@@ -95,8 +94,53 @@ def run_instruction(
         if not r.not_found:  # nothing happened after the first frame: the picture says it all
             result["video"] = str(recorder.write(video, r))
         result["first_frame"] = str(save_png(Path(video).with_suffix(".png"), recorder.first_frame(r)))
+    return result
+
+
+def _run_spatial(u, catalog, policy, detector, seed, variant, video, video_size, image_queries, clicks, distractors) -> dict:
+    """An instruction with spatial references: its scene holds more objects matching each referenced
+    description (openmoo.spatial_scenes), laid out so the reference means instruction object 0 (or
+    1); the policy's detector is asked for every box of the bare description and the resolver chooses
+    (openmoo.spatial), so the mask's dot is at the object the words mean."""
+    from openmoo.episode import SpatialQuery
+    from openmoo.spatial_scenes import build
+
+    if image_queries or clicks or distractors:
+        raise ValueError("a spatial reference says which object in words: give no --image-query, --click or --scene-objects")
+    queries = [d if r is None else SpatialQuery(d, r) for d, r in zip(u.objects, u.references)]
+    agent = make_agent(policy, detector, fixed_queries(queries))
+    env = TabletopEnv(skill=u.skill, split="train", variant=variant, catalog=catalog, image_size=agent.image_size)
+    episode_seed, options, _ = build(env, u.skill, u.objects, u.references, seed)
+    recorder = EpisodeVideo(size=video_size) if video else None
+    r = run_episode(env, agent, episode_seed, options, on_step=recorder)
+    result = {"understood": u.described, "episode_seed": episode_seed} | _record(r, policy, seed, detector, queries, recorder, video)
     env.close()
     return result
+
+
+def scene_options(ins, catalog, distractors: list[str] | None = None) -> dict:
+    """The reset options of the scene an instruction builds: its objects (each once) and the
+    distractors asked for; errors name the object that cannot be there."""
+    specs = [catalog.get(name) for name in ins.objects]
+    if len(specs) == 2 and specs[0].id == specs[1].id:  # e.g. "move red soda can near red_soda_can": one object twice
+        raise InstructionError(f"instruction {ins.text!r}: {ins.objects[0]!r} and {ins.objects[1]!r} are the same object "
+                               f"({specs[0].id}); the two objects of {ins.skill} must differ")
+    in_scene = {s.id for s in specs}
+    for name in distractors or ():
+        o = catalog.get(name)
+        if o.id in in_scene:
+            raise ValueError(f"distractor (--scene-objects) {name!r} is {o.id}, already in the scene; a scene holds each object once")
+        in_scene.add(o.id)
+    options = {"objects": [s.id for s in specs]}
+    if distractors:
+        options["distractors"] = list(distractors)
+    return options
+
+
+def scene_env(ins, catalog, variant: str = "default", image_size: int = 128) -> TabletopEnv:
+    """The environment an instruction's scene lives in: its skill, the split of its first object."""
+    return TabletopEnv(skill=ins.skill, split=_split_of(catalog.get(ins.objects[0])), variant=variant, catalog=catalog,
+                       image_size=image_size)
 
 
 def _queries(ins, policy: str, detector: str, image_queries: list | None, clicks: list | None) -> list | None:

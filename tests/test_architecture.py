@@ -28,20 +28,24 @@ ALLOWED = {
     "policy": {"action", "camera", "instruction", "mask", "text", "checkpoint"},
     "detect": {"instruction", "text", "checkpoint", "mask"},
     "detect.training": {"argtypes", "detect", "instruction", "text", "checkpoint", "mask", "catalog", "sim"},
-    "episode": {"action", "instruction", "mask", "video", "sim", "detect", "policy"},
+    "pointing": {"camera", "mask", "sim"},
+    "episode": {"action", "instruction", "mask", "video", "sim", "detect", "policy", "pointing", "spatial"},
     "data": {"action", "instruction", "catalog", "sim", "episode", "mask"},
     "windows": {"data", "instruction", "mask", "detect", "policy", "text"},
     "reports": set(),
     "train": {"argtypes", "checkpoint", "data", "policy", "windows", "reports", "instruction", "text"},
     "evaluate": {"catalog", "checkpoint", "episode", "reports", "sim", "policy"},
-    "run": {"catalog", "episode", "freeform", "instruction", "sim", "video"},
+    "spatial": {"camera"},
+    "spatial_scenes": {"catalog", "sim", "freeform", "detect", "episode", "spatial"},
+    "run": {"catalog", "episode", "freeform", "instruction", "sim", "video", "spatial_scenes"},
     "bench_expert": {"episode", "sim"},
+    "serve": {"argtypes", "catalog", "episode", "freeform", "instruction", "policy", "run", "sim", "video"},
     "cli": None,  # the command line may compose anything
 }
 # third-party modules a package must not load (the policy and the runtime detectors run without a simulator)
 FORBIDDEN_THIRD_PARTY = {"policy": {"mujoco", "gymnasium"}, "detect": {"mujoco", "gymnasium"}, "mask": {"mujoco", "torch"},
                          "instruction": {"mujoco", "torch"}, "action": {"mujoco", "torch"},
-                         "freeform": {"mujoco", "torch", "gymnasium"}}
+                         "freeform": {"mujoco", "torch", "gymnasium"}, "spatial": {"mujoco", "torch", "gymnasium"}}
 
 
 def _package(path: Path) -> str:

@@ -157,3 +157,83 @@ def test_run_free_text_says_what_it_understood(capsys):
     res = json.loads(out.out)
     assert "understood: knock red soda can over" in out.err
     assert res["instruction"] == "knock red soda can over" and res["skill"] == "knock_over" and code == (0 if res["success"] else 1)
+
+
+# --- spatial and comparative references (issue 15) ---------------------------------------------
+from openmoo.freeform import Reference, ReferenceError  # noqa: E402
+
+
+@pytest.mark.parametrize("text, canonical, refs", [
+    ("pick the soda can on the left", "pick soda can", (Reference("left"),)),
+    ("pick up the leftmost soda can", "pick soda can", (Reference("left"),)),
+    ("grab the rightmost soda can", "pick soda can", (Reference("right"),)),
+    ("pick the second soda can from the left", "pick soda can", (Reference("left", 2),)),
+    ("pick the soda can that is at the back", "pick soda can", (Reference("back"),)),
+    ("pick the front soda can", "pick soda can", (Reference("front"),)),
+    ("pick the soda can closest to me", "pick soda can", (Reference("front"),)),
+    ("pick the biggest apple", "pick apple", (Reference("biggest"),)),
+    ("pick the second biggest apple", "pick apple", (Reference("biggest", 2),)),
+    ("pick the soda can next to the bowl", "pick soda can", (Reference("near", 1, ("bowl",)),)),
+    ("grab the can by the bowl", "pick can", (Reference("near", 1, ("bowl",)),)),
+    ("pick the nearest can to the bowl", "pick can", (Reference("near", 1, ("bowl",)),)),
+    ("pick the soda can farthest from the bowl", "pick soda can", (Reference("far", 1, ("bowl",)),)),
+    ("hand me the soda can between the bowl and the plate", "pick soda can", (Reference("between", 1, ("bowl", "plate")),)),
+    ("knock over the soda can on the right", "knock soda can over", (Reference("right"),)),
+    ("put the apple on the left into the bowl", "place apple into bowl", (Reference("left"), None)),
+    ("put the apple into the bowl on the right", "place apple into bowl", (None, Reference("right"))),
+    ("the soda can on the left goes in the bin", "place soda can into bin", (Reference("left"), None)),
+    # the relation decides between a reference and move_near: the verb does
+    ("move the soda can next to the bowl", "move soda can near bowl", (None, None)),
+    ("put the soda can next to the bowl", "move soda can near bowl", (None, None)),
+    ("grab the blue toy car and put it beside the white bowl", "move blue toy car near white bowl", (None, None)),
+])
+def test_references(text, canonical, refs):
+    u = understand(text)
+    assert u.text == canonical and u.references == refs
+    assert str(u).startswith(f"understood: {u.described} (")
+    again = understand(u.spoken)  # the references said back in English read the same
+    assert (again.instruction, again.references) == (u.instruction, u.references)
+
+
+def test_understood_text_shows_the_reference():
+    assert str(understand("pick the soda can on the left")).startswith("understood: pick soda can (the one on the left) (")
+    u = understand("move the soda can on the left near the other soda can")
+    assert u.objects == ("soda can", "soda can") and u.references == (Reference("left"), Reference("other"))
+    assert u.described == "move soda can (the one on the left) near soda can (the other one)"
+
+
+@pytest.mark.parametrize("text, why", [
+    ("pick the second soda can", "counted from where"),
+    ("pick the other soda can", "other than which"),
+    ("pick the soda can to the left of the bowl", "not one of the forms known"),
+    ("pick the one on the left", "not one of the forms known"),  # which object?
+    ("move the soda can near the soda can", "say which is which"),
+    ("pick the middle soda can", "not one of the forms known"),
+    ("pick the leftmost soda can on the right", "more than one reference"),
+])
+def test_references_that_cannot_be_read_are_refused(text, why):
+    with pytest.raises(InstructionError, match=why):
+        understand(text)
+
+
+def test_a_template_with_a_reference_word_is_free_text(monkeypatch):
+    # "pick {0}" fits "pick leftmost soda can" with object 'leftmost soda can'; the reference is meant
+    u = understand("pick leftmost soda can")
+    assert u.objects == ("soda can",) and u.references == (Reference("left"),)
+
+
+_REF_WORDS = ["left", "right", "front", "back", "leftmost", "second", "biggest", "nearest", "between", "other", "next", "to",
+              "on", "the", "from", "and", "of", "soda", "can", "bowl", "pick", "move", "near", "one"]
+
+
+@settings(max_examples=150, deadline=None)
+@given(st.lists(st.sampled_from(_REF_WORDS), max_size=10).map(" ".join))
+def test_reference_sentences_are_read_or_refused(text):
+    """Only InstructionError, ever; a reading with references reads back the same from its own words."""
+    try:
+        u = understand(text)
+    except InstructionError:
+        return
+    assert len(u.references) == len(u.objects) and all(o.strip() for o in u.objects)
+    again = understand(u.spoken)
+    assert (again.instruction, again.references) == (u.instruction, u.references)

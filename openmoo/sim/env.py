@@ -36,7 +36,7 @@ from openmoo.instruction import Instruction
 from openmoo.instruction import make as make_instruction
 from openmoo.sim.geometry import quat_mul, rotvec_to_quat, slerp
 from openmoo.sim.layout import choose_objects, place_objects
-from openmoo.sim.render import FrameRenderer
+from openmoo.sim.render import Decorate, FrameRenderer
 from openmoo.sim.scene import FINGER_OPEN, TIMESTEP, PlacedObject, build_mjcf
 from openmoo.sim.skills import Start, get_skill
 from openmoo.sim.variants import get_variant
@@ -140,21 +140,34 @@ class TabletopEnv(gym.Env):
 
     def _build(self, placed: list[PlacedObject]) -> None:
         self.close()
-        q = QUALITY[self.quality]
-        xml = build_mjcf(placed, self.variant, HAND_START, np.array([1.0, 0, 0, 0]), self.image_size, q["shadowsize"])
-        self.model = mujoco.MjModel.from_xml_string(xml)
-        self.data = mujoco.MjData(self.model)
-        self.model.vis.quality.offsamples = q["samples"]
-        self.data.ctrl[0] = FINGER_OPEN
-        self.data.qpos[self.model.jnt_qposadr[self.model.joint("finger_l").id]] = FINGER_OPEN
-        self.data.qpos[self.model.jnt_qposadr[self.model.joint("finger_r").id]] = FINGER_OPEN
+        self.model, self.data = self._compile(placed)
         self.world = World(self.model, self.data, placed)
         self._cmd_pos, self._cmd_quat, self._grip = HAND_START.copy(), np.array([1.0, 0, 0, 0]), 0.0
         self._mocap = self.model.body("hand_target").mocapid[0]
-        mujoco.mj_forward(self.model, self.data)
-        for _ in range(150):  # let the objects settle onto the table (0.3 s)
-            mujoco.mj_step(self.model, self.data)
         self._renderer = FrameRenderer(self.model, self.image_size)
+
+    def _compile(self, placed: list[PlacedObject]) -> tuple[mujoco.MjModel, mujoco.MjData]:
+        """A scene's model and its state at reset: the jaw open, the objects settled."""
+        q = QUALITY[self.quality]
+        xml = build_mjcf(placed, self.variant, HAND_START, np.array([1.0, 0, 0, 0]), self.image_size, q["shadowsize"])
+        model = mujoco.MjModel.from_xml_string(xml)
+        data = mujoco.MjData(model)
+        model.vis.quality.offsamples = q["samples"]
+        data.ctrl[0] = FINGER_OPEN
+        data.qpos[model.jnt_qposadr[model.joint("finger_l").id]] = FINGER_OPEN
+        data.qpos[model.jnt_qposadr[model.joint("finger_r").id]] = FINGER_OPEN
+        mujoco.mj_forward(model, data)
+        for _ in range(150):  # let the objects settle onto the table (0.3 s)
+            mujoco.mj_step(model, data)
+        return model, data
+
+    def render_without_objects(self) -> np.ndarray:
+        """The head camera's frame of this env's table, room and robot at its start pose, with no
+        objects (a model of its own; the episode is untouched): what the robot knows of its own
+        workspace before anything is put on it."""
+        model, data = self._compile([])
+        with FrameRenderer(model, self.image_size) as r:
+            return r.rgb(data, "head", shadows=QUALITY[self.quality]["shadows"])
 
     # ------------------------------------------------------------------ control
     def step(self, action):
@@ -233,8 +246,10 @@ class TabletopEnv(gym.Env):
         mujoco.mju_mat2Quat(q, w.tcp_rot.reshape(-1))
         return np.concatenate([w.tcp_pos, q, [w.gripper_gap]]).astype(np.float32)
 
-    def render_rgb(self) -> np.ndarray:
-        return self._renderer.rgb(self.data, "head", shadows=QUALITY[self.quality]["shadows"])
+    def render_rgb(self, decorate: Decorate | None = None) -> np.ndarray:
+        """The head camera's frame; ``decorate(scene)`` may add geoms that are not in the model, for
+        this frame only (e.g. a pointing person's arm, :mod:`openmoo.pointing`)."""
+        return self._renderer.rgb(self.data, "head", shadows=QUALITY[self.quality]["shadows"], decorate=decorate)
 
     def render_seg(self) -> np.ndarray:
         """Object index per pixel (see info["objects"]), -1 for table, robot and background."""

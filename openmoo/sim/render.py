@@ -3,15 +3,21 @@
 ``mujoco.Renderer`` creates a new GL context for every model, which costs ~60 ms on llvmpipe; a
 fresh model is compiled for every scene here, so the context is made once and only the (cheap,
 ~3 ms) MuJoCo render context is made per model.
+
+``rgb(..., decorate=f)`` calls ``f(scene)`` after the model's geoms are in the ``mujoco.MjvScene``
+and before drawing, so a caller can append geoms that are not in the model (the pointing person's
+arm, :mod:`openmoo.pointing`); without it a frame is drawn exactly as always.
 """
 
 from __future__ import annotations
 
 import os
+from collections.abc import Callable
 
 import mujoco
 import numpy as np
 
+Decorate = Callable[[mujoco.MjvScene], None]  # appends geoms (mjv_initGeom, scene.ngeom += 1) to a frame's scene
 _GL = None
 _GL_PID = None
 
@@ -56,10 +62,12 @@ class FrameRenderer:
             self._cams[camera] = cam
         return self._cams[camera]
 
-    def _draw(self, data: mujoco.MjData, camera, shadows: bool, segment: bool) -> np.ndarray:
+    def _draw(self, data: mujoco.MjData, camera, shadows: bool, segment: bool, decorate: Decorate | None = None) -> np.ndarray:
         _gl_context()
         mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN.value, self.ctx)  # several contexts share the GL context
         mujoco.mjv_updateScene(self.model, data, self.option, None, self._camera(camera), mujoco.mjtCatBit.mjCAT_ALL.value, self.scene)
+        if decorate is not None:  # the next mjv_updateScene starts the scene afresh: nothing added here outlives this frame
+            decorate(self.scene)
         self.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = shadows
         self.scene.flags[mujoco.mjtRndFlag.mjRND_SEGMENT] = segment
         self.scene.flags[mujoco.mjtRndFlag.mjRND_IDCOLOR] = segment
@@ -68,8 +76,8 @@ class FrameRenderer:
         mujoco.mjr_readPixels(buf, None, self.rect, self.ctx)
         return buf[::-1]
 
-    def rgb(self, data: mujoco.MjData, camera="head", shadows: bool = False) -> np.ndarray:
-        return np.ascontiguousarray(self._draw(data, camera, shadows, False))
+    def rgb(self, data: mujoco.MjData, camera="head", shadows: bool = False, decorate: Decorate | None = None) -> np.ndarray:
+        return np.ascontiguousarray(self._draw(data, camera, shadows, False, decorate))
 
     def geom_ids(self, data: mujoco.MjData, camera="head") -> np.ndarray:
         """int32 (H, W): the model geom id seen at each pixel, -1 for none."""
