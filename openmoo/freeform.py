@@ -191,19 +191,8 @@ class Reference:
 
     @property
     def phrase(self) -> str:
-        """In words, for 'understood: ...': 'the one on the left', 'the second from the left'."""
-        k, n = self.kind, self.ordinal
-        if k in _SIDES_SAID:
-            return f"the {_ORDINAL_SAY[n]} from the {k}" if n > 1 else f"the one {_SIDES_SAID[k]}"
-        if k in ("biggest", "smallest"):
-            return f"the {_ORDINAL_SAY[n]} {k} one" if n > 1 else f"the {k} one"
-        if k == "near":
-            return f"the one nearest to the {self.anchors[0]}"
-        if k == "far":
-            return f"the one farthest from the {self.anchors[0]}"
-        if k == "between":
-            return f"the one between the {self.anchors[0]} and the {self.anchors[1]}"
-        return "the other one"
+        """In words, for 'understood: ...': 'the one on the left', 'the second one from the left'."""
+        return self.say("one")
 
     def say(self, description: str) -> str:
         """The object with this reference in English that :func:`understand` reads back."""
@@ -212,9 +201,13 @@ class Reference:
             return f"the {_ORDINAL_SAY[n]} {description} from the {k}" if n > 1 else f"the {description} {_SIDES_SAID[k]}"
         if k in ("biggest", "smallest"):
             return f"the {_ORDINAL_SAY[n]} {k} {description}" if n > 1 else f"the {k} {description}"
-        if k == "other":
-            return f"the other {description}"
-        return f"the {description} {self.phrase.removeprefix('the one ')}"
+        if k == "near":
+            return f"the {description} nearest to the {self.anchors[0]}"
+        if k == "far":
+            return f"the {description} farthest from the {self.anchors[0]}"
+        if k == "between":
+            return f"the {description} between the {self.anchors[0]} and the {self.anchors[1]}"
+        return f"the other {description}"
 
 
 _ORDERED = ("left", "right", "front", "back", "biggest", "smallest")

@@ -3,7 +3,6 @@ resolver that reads the pointed object from that picture alone, and `moo eval --
 
 import json
 import math
-from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -16,24 +15,9 @@ from openmoo.pointing import (SKIN, Gesture, PointedClick, PointingQueries, draw
                               render_gesture, resolve, resolve_gesture)
 from openmoo.policy import make_policy, preset, save_policy
 from openmoo.sim import TabletopEnv
+from test_modalities import MaskSpy  # the smallest mask-reading policy
 
 TABLE = (184, 153, 115)  # about the default table's rendered colour
-
-
-class MaskSpy:
-    """A mask-reading policy that keeps the mask it is given and terminates at once."""
-
-    uses_mask = True
-
-    def __init__(self):
-        self.config = SimpleNamespace(kind="spy", image_size=128)
-        self.masks = []
-
-    def reset(self, instruction, mask):
-        self.masks.append(mask)
-
-    def act(self, obs):
-        return np.zeros(7, np.float32), True
 
 
 def _rendered_skin(value: float = 1.0) -> tuple[int, int, int]:

@@ -115,6 +115,6 @@ def test_ground_resolves_a_spatial_query_through_ranked_detections(monkeypatch):
     assert ground(Fake(), rgb, [SpatialQuery("soda can", Reference("left")), "bowl"]) == [tuple(map(float, LEFT)), tuple(map(float, NEAR))]
     with pytest.raises(SpatialError, match="no 5th"):
         ground(Fake(), rgb, [SpatialQuery("soda can", Reference("left", 5))])
-    assert query_label(q, "soda can") == "soda can (the second from the left)"
+    assert query_label(q, "soda can") == "soda can (the second one from the left)"
     with pytest.raises(ValueError, match="learned"):
         ground("oracle", rgb, [q])
