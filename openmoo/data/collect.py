@@ -255,7 +255,10 @@ def collect(root: str | Path, plan: Plan, episodes: int, workers: int = 1, comma
         stats["policy_success"] += int(r.get("policy_success", False))
         bar.update()
         rate = stats["episodes"] / max(time.perf_counter() - t0, 1e-9) * 3600
-        bar.set_postfix(success=f"{stats['episodes'] / max(stats['attempts'], 1):.1%}", ep_per_h=f"{rate:.0f}")
+        if plan.policy:  # a DAgger round: every rollout is kept, what matters is how often the policy succeeded
+            bar.set_postfix(policy_success=f"{stats['policy_success'] / max(stats['episodes'], 1):.1%}", ep_per_h=f"{rate:.0f}")
+        else:  # demonstrations: the share of attempts the expert got right (failed ones are retried)
+            bar.set_postfix(success=f"{stats['episodes'] / max(stats['attempts'], 1):.1%}", ep_per_h=f"{rate:.0f}")
 
     if workers > 1 and jobs:
         ctx = mp.get_context("spawn")
