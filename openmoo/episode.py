@@ -258,22 +258,17 @@ def ground(detector: str, rgb: np.ndarray, queries: list[Query], seg: np.ndarray
 
 
 def ranked_boxes(detector, rgb: np.ndarray, descriptions: list[str], top_k: int = SPATIAL_TOP_K) -> list[list]:
-    """Every box the detector ranks for each description (best first; up to ``top_k`` where the
-    backend takes it), in one call."""
-    import inspect
-
+    """Every box the detector ranks for each description (best first; up to ``top_k``), in one call."""
     from openmoo.detect import check_image, get_detector
     from openmoo.instruction import detector_prompt
 
     if detector == "oracle" or detector == NO_MASK:
         raise ValueError(f"a spatial reference ('the soda can on the left') needs every box of a description, from a learned "
                          f"detector (e.g. miniowl); detector {detector!r} gives none")
-    if detector == "miniowl":  # its found / not-found threshold (0) misses instances a bare noun matches less well
-        det = _spatial_miniowl()
-    else:
-        det = get_detector(detector) if isinstance(detector, str) else detector
-    kw = {"top_k": top_k} if "top_k" in inspect.signature(det.detect).parameters else {}
-    results = det.detect(check_image(rgb), [detector_prompt(d) for d in descriptions], **kw)
+    det = get_detector(detector) if isinstance(detector, str) else detector
+    # the shipped miniowl's found / not-found threshold (0) misses instances a bare noun matches less well
+    kw = {"threshold": SPATIAL_MINIOWL_THRESHOLD} if detector == "miniowl" else {}
+    results = det.detect(check_image(rgb), [detector_prompt(d) for d in descriptions], top_k=top_k, **kw)
     return [[d.box_xyxy for d in r.detections] for r in results]
 
 
@@ -281,15 +276,6 @@ def ranked_boxes(detector, rgb: np.ndarray, descriptions: list[str], top_k: int 
 # scores the category's instances lower than their own names; on 70 bench scenes threshold 0 resolved
 # 48 %, -1.5 66 %, -3 77 % (python -m openmoo.spatial_scenes --bench)
 SPATIAL_MINIOWL_THRESHOLD = -3.0
-_SPATIAL_DETECTORS: dict = {}
-
-
-def _spatial_miniowl():
-    from openmoo.detect import make_detector
-
-    if "miniowl" not in _SPATIAL_DETECTORS:
-        _SPATIAL_DETECTORS["miniowl"] = make_detector("miniowl", threshold=SPATIAL_MINIOWL_THRESHOLD)
-    return _SPATIAL_DETECTORS["miniowl"]
 
 
 def _ground_spatial(detector, rgb: np.ndarray, queries: list[Query]) -> list:

@@ -85,7 +85,9 @@ class Detector(Protocol):
     name: str
     version: str
 
-    def detect(self, image: np.ndarray, queries: list[Query]) -> list[QueryResult]: ...
+    def detect(self, image: np.ndarray, queries: list[Query], top_k: int = 5) -> list[QueryResult]:
+        """Ranked boxes per query, at most ``top_k`` of them (backends may keep fewer)."""
+        ...
 
 
 class DetectorError(ValueError):

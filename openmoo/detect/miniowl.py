@@ -202,8 +202,10 @@ class MiniOwlDetector:
         return image_size // 8
 
     @torch.no_grad()
-    def detect(self, image: np.ndarray, queries: list[Query], top_k: int = 5) -> list[QueryResult]:
+    def detect(self, image: np.ndarray, queries: list[Query], top_k: int = 5, threshold: float | None = None) -> list[QueryResult]:
+        """Up to ``top_k`` boxes per query above ``threshold`` (a logit; None: this detector's own)."""
         image, queries = check_image(image), check_queries(queries)
+        threshold = self.threshold if threshold is None else threshold
         h, w = image.shape[:2]
         feats = self._features(image)  # at the training resolution; boxes come back in the input's pixels
         q = self._query_vectors(int(self.config.get("image_size", 128)), queries)
@@ -216,7 +218,7 @@ class MiniOwlDetector:
             r = QueryResult(k)
             order = torch.argsort(logits[k], descending=True)[:top_k]
             for p in order.tolist():
-                if logits[k, p] > self.threshold:
+                if logits[k, p] > threshold:
                     r.detections.append(Detection(tuple(float(v) for v in boxes[p].tolist()), float(torch.sigmoid(logits[k, p]))))
             out.append(r)
         return out

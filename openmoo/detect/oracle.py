@@ -30,7 +30,7 @@ class OracleDetector:
         self.seg = np.asarray(seg)
         self.descriptions = {i: [d.lower() for d in ds] for i, ds in descriptions.items()}
 
-    def detect(self, image: np.ndarray, queries: list[Query]) -> list[QueryResult]:
+    def detect(self, image: np.ndarray, queries: list[Query], top_k: int = 5) -> list[QueryResult]:
         image, queries = check_image(image), check_queries(queries)
         if image.shape[:2] != self.seg.shape:
             raise DetectorError(f"image {image.shape[:2]} and segmentation {self.seg.shape} differ in size")
@@ -45,5 +45,6 @@ class OracleDetector:
                     box = boxes_from_segmentation(self.seg, [i])[0]
                     if box is not None:
                         r.detections.append(Detection(box, 1.0))
+            r.detections = r.detections[:top_k]
             out.append(r)
         return out

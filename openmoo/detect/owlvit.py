@@ -48,7 +48,7 @@ class OwlViTDetector:
     def _autocast(self):
         return self._torch.autocast(self.device, dtype=self._torch.bfloat16, enabled=self.bf16)
 
-    def detect(self, image: np.ndarray, queries: list[Query]) -> list[QueryResult]:
+    def detect(self, image: np.ndarray, queries: list[Query], top_k: int = 5) -> list[QueryResult]:
         image, queries = check_image(image), check_queries(queries)
         h, w = image.shape[:2]
         results = [QueryResult(i) for i in range(len(queries))]
@@ -74,7 +74,7 @@ class OwlViTDetector:
                 for box, score in zip(post["boxes"].tolist(), post["scores"].tolist()):
                     results[i].detections.append(Detection(_clip(box, w, h), float(score)))
         for r in results:
-            r.detections.sort(key=lambda d: -d.score)
+            r.detections = sorted(r.detections, key=lambda d: -d.score)[:top_k]
         return results
 
 
