@@ -280,8 +280,8 @@ def _check_flags(args, policy, out: Path) -> None:
         wrong.append("--gripper-token (the run has none)")
     if given.get("chunk", cfg.chunk) != cfg.chunk:
         wrong.append(f"--chunk {given['chunk']} (the run has {cfg.chunk})")
-    if "preset" in given and preset(given["preset"], cfg.kind, history=cfg.history, gripper_token=cfg.gripper_token,
-                                    chunk=cfg.chunk).to_dict() != cfg.to_dict():
+    arch = {"history": cfg.history, "gripper_token": cfg.gripper_token, "chunk": cfg.chunk}  # the config's model flags
+    if "preset" in given and preset(given["preset"], cfg.kind, **arch).to_dict() != cfg.to_dict():
         wrong.append(f"--preset {given['preset']} (the run's architecture differs from it)")
     trained_with = policy.meta.get("detector")
     if policy.uses_mask and trained_with and args.detector != trained_with:
@@ -290,8 +290,7 @@ def _check_flags(args, policy, out: Path) -> None:
         raise TrainingError(f"{out}: --resume continues the run as it was made, but " + "; ".join(wrong)
                             + ". Leave these flags out, or start a new run with another --out")
     for flag in MODEL_FLAGS:
-        setattr(args, flag, {"policy": cfg.kind, "history": cfg.history, "gripper_token": cfg.gripper_token,
-                             "chunk": cfg.chunk}.get(flag, getattr(args, flag)))
+        setattr(args, flag, {"policy": cfg.kind, **arch}.get(flag, getattr(args, flag)))
 
 
 def _save(policy, opt, step: int, out: Path, args, datasets: list[Dataset], seconds: float) -> None:
