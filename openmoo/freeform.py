@@ -7,7 +7,7 @@
     understand("sing a song")         # InstructionError: what was understood, why it is refused, the templates
 
     python -m openmoo.freeform "hand me the tennis ball please"          # understood: pick tennis ball
-    python -m openmoo.freeform --bench tests/data/freeform_heldout.tsv   # accuracy, refusals, wrong parses
+    python -m openmoo.freeform --bench tests/data/freeform_heldout6.tsv  # accuracy, refusals, wrong parses
 
 How it works, top to bottom in :func:`understand`:
 
@@ -60,30 +60,52 @@ ONE_OBJECT_VERB = 0.8
 # verb phrase separates synonyms from unrelated verbs far better than "verb it" does).
 CANONICAL: dict[str, tuple[str, ...]] = {
     "pick": ("pick up", "pick", "grab", "take", "hand me", "lift", "get", "fetch", "give me", "pass me", "bring me",
-             "grasp", "i want"),
+             "grasp", "i want", "hand over", "pass over", "can i have", "snatch", "collect", "retrieve", "pluck",
+             "seize", "grip", "take hold of", "hold up", "raise", "scoop up", "lift off", "nab", "snag", "hoist",
+             "i need", "i would like"),
     "move_near": ("move near", "put next to", "place beside", "bring to", "set by", "move close to", "slide toward",
-                  "push toward", "put near", "place near"),
+                  "push toward", "put near", "place near", "carry to", "bring next to", "slide next to", "shift near",
+                  "nudge toward", "drag toward", "position next to", "place alongside", "set down beside",
+                  "relocate next to", "scoot next to", "lay beside", "push up against", "leave next to", "park next to",
+                  "group with", "put together with"),
     "knock_over": ("knock over", "knock down", "push over", "topple", "tip over", "make fall", "push so it falls",
-                   "turn over", "lay on its side"),
+                   "turn over", "lay on its side", "topple over", "tip", "bowl over", "make tumble", "overturn",
+                   "push down", "tilt over", "bring down", "upset", "send toppling", "lay down flat", "flick over", "whack over",
+                   "send over onto its side", "knock onto its side",
+                   "push so it tips over", "make it tip over", "lying on its side"),
     "place_upright": ("stand up", "place upright", "set upright", "make stand", "stand upright", "put upright",
-                      "turn upright", "make upright", "stand on its base"),
+                      "turn upright", "make upright", "stand on its base", "right", "set right", "stand back up",
+                      "put back up", "prop up", "set on its bottom", "put the right way up", "turn right side up",
+                      "straighten", "stand on end", "set on end", "make vertical", "lift upright", "set back upright",
+                      "tip back upright", "stand back upright", "sit up",
+                      "get back on its feet", "put back on its feet", "standing",
+                      "return to upright"),
     "place_into": ("put in", "put into", "drop into", "drop in", "place inside", "place in", "goes in", "throw in",
-                   "toss into", "fill with"),
+                   "toss into", "fill with", "deposit in", "store in", "stow in", "pop into", "tuck into", "insert into",
+                   "pack into", "load into", "stick in", "dump in", "chuck in", "lower into", "slip into", "belongs in",
+                   "put away in", "slot into", "set inside", "keep in", "bin in",
+                   "dunk into", "stuff into", "yeet into"),
 }
 TWO_OBJECTS = {s for s, t in TEMPLATES.items() if "{1}" in t}
+# Actions no skill does. A verb phrase nearer to one of these than to every skill's phrases is refused
+# ("pour water into the bowl" is not place_into, "tell me a joke" not pick).
+NOT_A_SKILL = ("tell me", "sing", "say", "show me", "describe", "explain", "fold", "pour", "fill up with water",
+               "turn on", "switch on", "switch off", "open", "close", "shut", "wipe", "clean", "wash", "cut", "slice",
+               "peel", "chop", "eat", "drink", "cook", "heat", "paint", "draw", "write", "break", "smash", "squeeze",
+               "shake", "spin", "count", "look at", "find", "point at", "play", "dance", "sweep", "water", "plug in")
 
 # --- the closed vocabulary: every word here ends an object phrase ---------------------------------
 ARTICLES = frozenset((
     "the", "a", "an", "this", "that", "these", "those", "my", "your", "our", "his", "her", "their", "some", "any"
 ))
-PRONOUNS = frozenset(("it", "its", "itself", "them", "they", "me", "us", "i", "you", "him", "one"))
+PRONOUNS = frozenset(("it", "its", "itself", "them", "they", "me", "us", "i", "you", "him", "one", "he", "she", "we", "her"))
 PARTICLES = frozenset((
     "up", "down", "over", "out", "back", "off", "away", "around", "across", "through", "upright", "vertical", "vertically",
     "straight", "right", "side", "way", "again", "and", "then", "so", "until", "till", "please", "kindly", "gently",
     "carefully", "now", "just", "also", "quickly", "slowly", "properly", "there", "here", "for", "of", "at", "to", "into",
     "in", "inside", "within", "near", "nearby", "beside", "besides", "by", "alongside", "adjacent", "next", "close", "closer",
     "nearer", "toward", "towards", "onto", "on", "from", "with", "under", "underneath", "above", "below", "behind", "front",
-    "top", "between"
+    "top", "between", "against", "nearby", "little", "bit", "tad", "flat", "together", "touching", "where", "sure"
 ))
 AUXILIARIES = frozenset((
     "is", "are", "be", "being", "been", "was", "were", "should", "must", "need", "needs", "has", "have", "had", "will",
@@ -95,7 +117,8 @@ _VERBS = (
     "bump", "make", "cause", "stand", "fall", "drop", "toss", "throw", "insert", "pop", "stick", "lay", "go", "goes", "went",
     "gone", "belong", "want", "like", "fill", "load", "pack", "dump", "store", "tuck", "lower", "deposit", "rotate",
     "straighten", "prop", "position", "relocate", "nudge", "send", "tumble", "overturn", "seize", "grasp", "snatch",
-    "retrieve", "collect", "leave", "keep", "sit", "rest", "sink"
+    "retrieve", "collect", "leave", "keep", "sit", "rest", "sink", "lie", "hoist", "nab", "snag", "scoot", "flick", "whack", "grip", "find", "locate", "park", "fix", "dunk", "stuff",
+    "group", "pair", "gather"
 )
 
 
@@ -108,27 +131,35 @@ def _inflections(verb: str) -> set[str]:
 
 
 VERBS = frozenset(w for v in _VERBS for w in _inflections(v)) | {"took", "taken", "put", "made", "held", "brought",
-                                                                 "stood", "fell", "fallen", "thrown", "threw", "laid"}
+                                                                 "stood", "fell", "fallen", "thrown", "threw", "laid", "lying", "lain", "ends", "ended", "ending"}
 FUNCTION = ARTICLES | PRONOUNS | PARTICLES | AUXILIARIES | VERBS
 # Words that name a place in the scene, not an object to manipulate ("off the table", "on its side").
-SCENE_WORDS = frozenset(("table", "air", "floor", "ground", "side", "base", "bottom", "end", "feet", "position", "way"))
+SCENE_WORDS = frozenset(("table", "air", "floor", "ground", "side", "base", "bottom", "end", "feet", "position", "way",
+                         "gripper", "claw", "fingers", "jaws", "orientation"))
 # The sentence opens with its object when its first verb is one of these ("the orange goes in the bin").
 SUBJECT_VERBS = frozenset((
-    "go", "goes", "belong", "belongs", "should", "must", "need", "needs", "has", "have", "is", "are", "be", "will", "would"
+    "go", "goes", "belong", "belongs", "should", "must", "need", "needs", "has", "have", "is", "are", "be", "will", "would",
+    "ends"
 ))
 
 # Politeness and fillers, removed from the start (repeatedly) or the end of the sentence.
 _LEADING = [tuple(p.split()) for p in (
-    "i would like you to", "i would like for you to", "i want you to", "i need you to",
+    "i would like you to", "i would like for you to", "i want you to", "i need you to", "go ahead and",
+    "would you be so kind as to", "be so kind as to", "if you could", "if you would", "do me a favour and",
+    "do me a favor and", "would you mind very much", "you can", "you could", "task", "command",
+    "i want to see", "i would like to see", "i would love to see", "let me see you", "can the robot", "could the robot", "will the robot", "can robot", "robot can you", "robot please",
     "would you mind", "would you please", "could you please", "can you please", "will you please",
     "could you", "can you", "would you", "will you", "please", "kindly", "hey", "hi", "hello", "ok", "okay", "robot",
-    "now", "go and", "just", "and", "then")]
-_TRAILING = [tuple(p.split()) for p in ("please", "thanks", "thank you", "for me", "now", "right now", "robot", "kindly")]
+    "now", "go and", "just", "and", "then", "first", "first of all", "firstly", "make sure that", "make sure")]
+_TRAILING = [tuple(p.split()) for p in ("please", "thanks", "thank you", "for me", "now", "right now", "robot", "kindly",
+                                         "cheers", "ta", "a bit", "a little", "a little bit", "slightly", "if you can",
+                                         "if you would", "if you could", "if possible", "thanks a lot", "thank you very much")]
 
 RELATIONS: dict[tuple[str, ...], str] = {
     **{tuple(p.split()): "near" for p in (
         "next to", "right next to", "beside", "besides", "by", "near", "near to", "nearer to", "nearer", "close to",
-        "closer to", "close by", "alongside", "alongside of", "adjacent to", "toward", "towards", "to", "up to")},
+        "closer to", "close by", "alongside", "alongside of", "adjacent to", "toward", "towards", "to", "up to", "against",
+        "up against", "nearby", "near of")},
     **{tuple(p.split()): "into" for p in ("in", "into", "inside", "inside of", "within", "in to")},
     ("with",): "with",
     # spatial relations no skill has: a sentence using one is refused, not read as "near"
@@ -137,6 +168,7 @@ RELATIONS: dict[tuple[str, ...], str] = {
         "away from", "off", "out of", "across", "around", "between", "at", "over")},
 }
 RELATION_SKILL = {"near": "move_near", "into": "place_into", "with": "place_into"}
+_GROUP_VERBS = frozenset(("group", "grouped", "pair", "paired", "gather", "together"))
 _FILL_VERBS = frozenset(("fill", "fills", "filled", "filling", "load", "loads", "loaded", "loading", "stuff"))
 
 
@@ -437,7 +469,36 @@ class _Reading:
 
 
 def understand(text: str, threshold: float = THRESHOLD, margin: float = MARGIN) -> Understood:
-    """Read ``text`` as one of the five skills with its objects, or raise :class:`InstructionError`."""
+    """Read ``text`` as one of the five skills with its objects, or raise :class:`InstructionError`.
+
+    A message whose whole text is refused is read again clause by clause, longest run of clauses first
+    ("Alright robot, show me what you've got: pick up the red brick." -> "pick up the red brick"; "put
+    the ball in the bin! He's five :)" -> "put the ball in the bin"), the later of two equally long
+    runs first. The first run that reads is the reading; when none does, the whole text's refusal stands."""
+    try:
+        return _understand(text, threshold, margin)
+    except InstructionError as whole:
+        if not isinstance(text, str):
+            raise
+        parts = [p for p in _CLAUSE_BREAK.split(text) if p and p.strip(" ,.!?:;-)(")]
+        if len(parts) > MAX_CLAUSES:  # a message, not a text to search: at most 15 runs to read
+            raise
+        for n in range(len(parts) - 1, 0, -1):
+            for i in range(len(parts) - n, -1, -1):  # later first: a request follows its preamble
+                span = " ".join(parts[i:i + n])
+                try:
+                    return _understand(span, threshold, margin)
+                except InstructionError:
+                    continue
+        raise whole from None
+
+
+MAX_CLAUSES = 6
+# Where a message's clauses meet: a sentence end, a colon, a dash between words, a comma.
+_CLAUSE_BREAK = re.compile(r"(?<=[.!?:;,])\s+|\s+-+\s+|:\)|:\(")
+
+
+def _understand(text: str, threshold: float, margin: float) -> Understood:
     if not isinstance(text, str):
         raise InstructionError(f"instruction must be text, got {type(text).__name__}; write one of the templates:\n{_templates()}")
     canonical = _canonical(text)
@@ -452,7 +513,7 @@ def understand(text: str, threshold: float = THRESHOLD, margin: float = MARGIN) 
         _refuse(text, reading, "it names no object (say which, e.g. 'the red apple')")
     if len(reading.objects) > 2:
         _refuse(text, reading, f"it names {len(reading.objects)} objects; a skill takes one or two")
-    if not reading.verb_phrase:
+    if not reading.verb_phrase or (len(reading.objects) == 1 and all(w in _NOT_A_VERB for w in reading.verb_phrase.split())):
         _refuse(text, reading, "it says nothing to do with the object")
     if not re.fullmatch(r"[a-z ]+", reading.verb_phrase):  # the encoder scores any string; the rules read English
         _refuse(text, reading, f"the verb phrase {reading.verb_phrase!r} is not English words")
@@ -467,7 +528,10 @@ def understand(text: str, threshold: float = THRESHOLD, margin: float = MARGIN) 
         skill = RELATION_SKILL[reading.relation]
         objects = reading.objects[::-1] if reading.relation == "with" else reading.objects
         compared = _bare(reading.verb_phrase)
-        confidence, matched = _nearest(compared, _transfer_phrases())
+        if _is_statement(reading.verb_phrase):  # "the ball should be next to the mug": the relation says it all
+            confidence, matched = 1.0, reading.verb_phrase
+        else:
+            confidence, matched = _nearest(compared, _transfer_phrases())
     else:
         compared = reading.verb_phrase
         scores = {s: _nearest(compared, phrases) for s, phrases in CANONICAL.items()}
@@ -481,6 +545,10 @@ def understand(text: str, threshold: float = THRESHOLD, margin: float = MARGIN) 
                                    f"{skill} ({scores[skill][0]:.2f})")
         objects = reading.objects
         confidence, matched = scores[skill]
+    other, other_phrase = _nearest(compared, NOT_A_SKILL)
+    if other > confidence:
+        _refuse(text, reading, f"{compared!r} reads as {other_phrase!r} ({other:.2f}, against {matched!r} {confidence:.2f}), "
+                               "which none of the skills does")
     if confidence < threshold:
         _refuse(text, reading, f"{compared!r} is not close enough to any way of saying what to do (nearest: {skill} "
                                f"{matched!r} at {confidence:.2f} < threshold {threshold:.2f})")
@@ -507,6 +575,8 @@ def _near_as_reference(text: str, reading: _Reading, threshold: float, margin: f
     phrase = " ".join(p for p in (reading.lead, reading.tail) if p)
     if between or not phrase or not re.fullmatch(r"[a-z ]+", phrase):
         return
+    if set(_bare(phrase).split()) & _CARRYING_VERBS:  # "set / get / put the can by the bowl": where it goes
+        return
     one = max((_nearest(phrase, CANONICAL[s]) + (s,) for s in CANONICAL if s not in TWO_OBJECTS), key=lambda t: t[0])
     move = _nearest(phrase, _move_phrases())
     if one[0] < max(threshold, ONE_OBJECT_VERB) or one[0] < move[0] + margin:
@@ -518,6 +588,13 @@ def _near_as_reference(text: str, reading: _Reading, threshold: float, margin: f
     reading.references = [Reference("near", 1, (anchor,))]
     reading.relation, reading.relation_words = None, ""
     reading.verb_phrase = phrase
+
+
+# Verbs that say where an object ends when a place follows them ("get the lemon near the basket",
+# "I want the cupcake next to the plate"): with one of these, "next to Y" is the destination, not which X.
+_CARRYING_VERBS = frozenset(w for v in ("move", "put", "place", "set", "bring", "carry", "slide", "push", "shift", "drag",
+                                        "get", "want", "like", "have", "need", "leave", "keep", "position", "relocate",
+                                        "nudge", "stick", "lay", "sit", "rest") for w in _inflections(v)) | {"put", "laid"}
 
 
 @functools.lru_cache(maxsize=1)
@@ -553,16 +630,83 @@ def _canonical(text: str) -> Instruction | None:
         ins = parse(text)
     except InstructionError:
         return None
-    plain = all(re.fullmatch(r"[\w'\u2019-]+( [\w'\u2019-]+)*", o) and not any(w in FUNCTION or w in REFERENCE_WORDS for w in _words(o))
+    plain = all(re.fullmatch(r"[\w'\u2019-]+( [\w'\u2019-]+)*", o)
+                and not any(w in FUNCTION or w in REFERENCE_WORDS or w in FILLER_WORDS for w in _raw_words(o))
                 for o in ins.objects)
     return ins if plain else None
 
 
-def _words(text: str) -> list[str]:
+def _raw_words(text: str) -> list[str]:
+    """Lower-case words, contractions expanded, nothing dropped."""
     text = text.lower().replace("\u2019", "'")
     for pat, rep in _CONTRACTIONS:
         text = re.sub(pat, rep, text)
     return re.sub(r"[^\w]+", " ", text.replace("'", " ")).split()
+
+
+def _words(text: str) -> list[str]:
+    text = _front(text.lower().replace("\u2019", "'"))
+    text = re.sub(r"[,;:.!?]+\s*(?:can|could|would|will) you\b(?=\s+\w)", " then ", text)
+    text = re.sub(r"[.!?]+\s+(?=\w)", " then ", text)  # a sentence ends its object phrase ("... the bowl! he is five")  # "X fell over, can you stand it up"
+    text = re.sub(r"\s*;\s*", " then ", text)  # "the candle is lying down; stand it up"
+    # "the can is on its side, fix it": a comma before a verb starts the action
+    text = re.sub(r",\s*(\w+)", lambda m: f" then {m.group(1)}" if m.group(1) in _CLAUSE_VERBS else f" {m.group(1)}", text)
+    for pat, rep in _CONTRACTIONS:
+        text = re.sub(pat, rep, text)
+    words = [_CHAT.get(w, w) for w in re.sub(r"[^\w]+", " ", text.replace("'", " ")).split()]
+    return _drop_fillers([w for w in words if not re.fullmatch(r"ple+a*s+e*|pl[sz]", w)])
+
+
+def _drop_fillers(words: list[str]) -> list[str]:
+    """Chat fillers and hedges anywhere in the sentence ("um", "lol", "when you get a sec", "as well")."""
+    out, i = [], 0
+    while i < len(words):
+        for p in _FILLER_PHRASES:
+            if tuple(words[i:i + len(p)]) == p:
+                i += len(p)
+                break
+        else:
+            if words[i] not in FILLER_WORDS:
+                out.append(words[i])
+            i += 1
+    return out
+
+
+_CLAUSE_VERBS = frozenset(("fix", "stand", "put", "place", "set", "pick", "grab", "take", "lift", "knock", "push",
+                           "move", "bring", "drop", "make", "get", "tip", "topple", "hand", "give", "turn"))
+_CHAT = {"u": "you", "pls": "please", "plz": "please", "thx": "thanks", "ur": "your", "teh": "the", "hte": "the"}
+# Interjections, hedges and chat words that say nothing of the task, dropped wherever they stand.
+FILLER_WORDS = frozenset(("um", "umm", "uh", "uhh", "erm", "er", "hmm", "oh", "ah", "yo", "hey", "lol", "lmao", "gg", "ez",
+                          "fr", "bestie", "dear", "mate", "pal", "buddy", "dude", "bro", "boom", "maybe", "perhaps",
+                          "sorry", "already", "thx", "thanks", "cheers", "please", "kindly", "actually", "alright", "allright"))
+_FILLER_PHRASES = [tuple(p.split()) for p in sorted((
+    "when you get a sec", "when you get a second", "when you get a chance", "when you have a moment", "when you can",
+    "if that is ok", "if that is okay", "if it is ok", "if it is okay", "if it is not too hard", "if you do not mind",
+    "thank you so much", "thank you very much", "thank you", "excuse me", "i think", "i guess", "let us see you",
+    "be a dear and", "be a love and", "do the needful and", "please do one thing", "do one thing", "real quick",
+    "as well", "no cap", "right away", "at once", "if possible", "for me"), key=lambda p: -len(p.split()))]
+
+
+_PLACE_FIRST = r"\s*(next to|beside|by|near|close to|in|into|inside)\s+"
+
+
+def _front(text: str) -> str:
+    """A place said first, moved after the object: 'next to the bin, put the apple' -> 'put the apple
+    next to the bin'; 'beside the bin is where I want the apple' -> 'I want the apple beside the bin';
+    'in the bin goes the apple' -> 'the apple goes in the bin'; 'into the bin with the apple!' ->
+    'put the apple into the bin'."""
+    text = text.strip()
+    if m := re.match(_PLACE_FIRST + r"([^,]+?)\s+is where\s+(.+)$", text):
+        return f"{m.group(3).rstrip('.!? ')} {m.group(1)} {m.group(2)}"
+    if m := re.match(_PLACE_FIRST + r"(?!.*,)(.+?)\s+goes\s+(.+)$", text):
+        return f"{m.group(3).rstrip('.!? ')} goes {m.group(1)} {m.group(2)}"
+    if m := re.match(r"\s*(into|in)\s+(?!.*,)(.+?)\s+with\s+(.+)$", text):
+        return f"put {m.group(3).rstrip('.!? ')} {m.group(1)} {m.group(2)}"
+    if m := re.match(_PLACE_FIRST + r"([^,]+),\s*(.+)$", text):
+        return f"{m.group(3).rstrip('.!? ')} {m.group(1)} {m.group(2)}"
+    if m := re.match(_PLACE_FIRST + r"(.+?)\s+((?:please\s+)?(?:" + "|".join(sorted(_CLAUSE_VERBS)) + r")\b.*)$", text):
+        return f"{m.group(3).rstrip('.!? ')} {m.group(1)} {m.group(2)}"
+    return text
 
 
 _CONTRACTIONS = [(r"\bit's\b", "it is"), (r"\bi'd\b", "i would"), (r"\bi'm\b", "i am"), (r"\blet's\b", "let us"),
@@ -570,7 +714,26 @@ _CONTRACTIONS = [(r"\bit's\b", "it is"), (r"\bi'd\b", "i would"), (r"\bi'm\b", "
 
 
 def _strip(words: list[str]) -> list[str]:
-    """Politeness and fillers off both ends ("could you please ... for me, thanks")."""
+    """Politeness and fillers off both ends ("could you please ... for me, thanks"), a polite frame
+    ending in 'if you could' ("I'd love it if you could ..."), and a purpose clause at the end
+    ("... so I can see it"; "so it falls" stays: it says what to do)."""
+    for i in range(min(len(words) - 3, 8)):
+        if words[i:i + 2] == ["if", "you"] and words[i + 2] in ("could", "would", "can", "will"):
+            words = words[i + 3:]
+            break
+    for i in range(min(len(words) - 3, 6)):  # "my daughter wants you to ...", "... wants to see you ..."
+        if words[i] in ("want", "wants", "like", "likes") and words[i + 1:i + 3] in (["you", "to"], ["to", "see"]):
+            words = words[i + 3:]
+            if words[:1] == ["you"]:
+                words = words[1:]
+            break
+    if "without" in words[1:]:  # "... without dropping it": how, not what
+        words = words[:words.index("without", 1)]
+    for i in range(1, len(words) - 1):
+        if words[i] == "so" and (words[i + 1] in ("i", "we", "you") or words[i + 1:i + 3] in (["that", "i"], ["that", "we"])
+                                 or words[i + 2:i + 3] == ["can"]):  # "... so it can sleep", "so they can be friends"
+            words = words[:i]
+            break
     changed = True
     while changed and words:
         changed = False
@@ -596,7 +759,7 @@ def _read(text: str) -> _Reading:
     # The first word is the verb ("snatch the ball") unless the sentence opens with its object
     # ("the orange goes in the bin", "orange goes in bin"): then the object's run is followed by a
     # subject verb.
-    if kinds[0] == "c":
+    if kinds[0] == "c" and words[0] not in _OBJECT_OPENERS:
         first_f = next((i for i, k in enumerate(kinds) if k == "f"), len(words))
         rest = [w for w in words[first_f:] if not w.startswith("\x00")]
         if not (rest and rest[0] in SUBJECT_VERBS):
@@ -607,7 +770,7 @@ def _read(text: str) -> _Reading:
             runs[-1][1].append(w)
         else:
             runs.append((k, [w]))
-    runs = _places(runs)
+    runs = _repeated(_places(runs))
     merged: list[tuple[str, list[str]]] = []
     for k, ws in runs:
         if merged and merged[-1][0] == k:
@@ -655,7 +818,9 @@ def _read(text: str) -> _Reading:
                                    "known (e.g. 'the soda can on the left', 'the second soda can from the left', 'the leftmost "
                                    "soda can', 'the biggest soda can', 'the soda can nearest to the bowl', 'the soda can between "
                                    "the bowl and the plate', 'the other soda can')")
-    if reading.relation == "with" and not (set(phrase) & _FILL_VERBS):
+    if reading.relation == "with" and set(phrase) & _GROUP_VERBS:
+        reading.relation = "near"  # "group the red brick with the blue brick"
+    elif reading.relation == "with" and not (set(phrase) & _FILL_VERBS):
         reading.relation = "other"  # "hit the can with the ball": only "fill Y with X" reverses the objects
     reading.verb_phrase = " ".join(_last_clause(phrase))
     return reading
@@ -678,6 +843,26 @@ def _combine(obj: str, refs: list[_Ref]) -> tuple[Reference | None, str | None]:
     if ordinals and ref.kind not in _ORDERED:
         return None, f"{said!r}: an ordinal counts from a side or by size (from the left, ..., biggest), not {ref.kind}"
     return Reference(ref.kind, ordinal, ref.anchors), None
+
+
+# A sentence that opens with one of these opens with its object ("orange soda can upright, please").
+_OBJECT_OPENERS = frozenset(("red", "green", "blue", "yellow", "orange", "purple", "pink", "brown", "black", "white", "gray", "grey",
+                             "silver", "gold", "dark", "light", "small", "big", "large", "tall", "short"))
+
+
+def _repeated(runs: list[tuple[str, list[str]]]) -> list[tuple[str, list[str]]]:
+    """A bare noun that ends an earlier object phrase ('... to the brown basket and leave it beside
+    the basket') is that object again, read like 'it'."""
+    seen: list[list[str]] = []
+    out = []
+    for k, ws in runs:
+        if k == "c" and len(ws) == 1 and any(len(o) > 1 and o[-1] == ws[0] for o in seen):
+            out.append(("f", ws))
+            continue
+        if k == "c":
+            seen.append(ws)
+        out.append((k, ws))
+    return out
 
 
 def _places(runs: list[tuple[str, list[str]]]) -> list[tuple[str, list[str]]]:
@@ -720,12 +905,28 @@ def _last_clause(phrase: list[str]) -> list[str]:
     return phrase
 
 
+def _is_statement(phrase: str) -> bool:
+    """'should be next to', 'needs to be in', 'has to go in': where the object should end, said with a
+    modal or a copula and no verb of its own."""
+    words = phrase.split()
+    if words and all(w in PARTICLES for w in words):  # no verb at all: "orange peach in the red bowl. now."
+        return True
+    return bool(words) and bool(set(words) & _MODALS) and all(w in PARTICLES | AUXILIARIES | {"go", "goes", "end"} for w in words)
+
+
+_MODALS = frozenset(("should", "must", "need", "needs", "has", "have", "be", "belong", "belongs"))
+
+
 def _bare(phrase: str) -> str:
     """The verb alone: particles, auxiliaries and 'it' dropped ('should go in' -> 'go')."""
     return " ".join(w for w in phrase.split() if w not in _NOT_VERB) or phrase
 
 
 _NOT_VERB = PARTICLES | AUXILIARIES | {"it", "its", "them"}
+# A verb phrase of only these says nothing to do ("so cool!"); "upright", "over", "up" do.
+_NOT_A_VERB = AUXILIARIES | PRONOUNS | ARTICLES | frozenset((
+    "so", "and", "then", "just", "also", "now", "again", "here", "there", "please", "kindly", "quickly", "slowly", "gently",
+    "carefully", "properly"))
 
 
 @functools.lru_cache(maxsize=1)

@@ -15,11 +15,15 @@ from openmoo.freeform import FUNCTION, benchmark, read_phrasings, understand
 from openmoo.instruction import EXAMPLES, TEMPLATES, InstructionError, parse
 
 DATA = Path(__file__).parent / "data"
-HELD_OUT = DATA / "freeform_heldout.tsv"
-# Measured when the parser was finished: 199/228 = 87.3 % right, 26 refused, 3 wrong (README). The
-# first run scored 86.0 % (6 wrong); it found one bug, fixed before this measurement (trailing
-# punctuation let "Pick the orange peach." through as a template). 3 points of slack, no more.
-HELD_OUT_MIN = 0.843
+# The held-out rounds, each written blind to the parser (their headers say how) and measured once before
+# the parser was changed after it (README): rounds 1-5 were then used to develop the rules, so here they
+# are regression checks; round 6 is the held-out estimate.
+ROUNDS = [DATA / name for name in ("freeform_heldout.tsv", "freeform_heldout2.tsv", "freeform_heldout3.tsv",
+                                   "freeform_heldout4.tsv", "freeform_heldout5.tsv")]
+ROUNDS_MIN = 0.95  # each was at 96.3-99.3 % when the rules were finished
+HELD_OUT = DATA / "freeform_heldout6.tsv"
+# Measured once, with the rules finished: 268/270 = 99.3 % right, 1 refused, 1 wrong (README). 3 points of slack.
+HELD_OUT_MIN = 0.963
 HELD_OUT_MAX_WRONG = 5  # refusing is the designed way to fail; a wrong parse is the one to avoid
 
 
@@ -42,14 +46,14 @@ def test_the_examples(text, canonical):
 
 
 @pytest.mark.parametrize("text, why", [
-    ("sing a song", "not close enough"),
+    ("sing a song", "none of the skills does"),
     ("", "names no object"),
     ("the the the", "names no object"),
     ("knock it over", "names no object"),
     ("move the red mug", "needs a second object"),
     ("pick up the apple and the banana", "between them nothing"),
     ("move the apple away from the bowl", "'away from', which no skill has"),
-    ("wash the green mug in the white bowl", "not close enough"),
+    ("wash the green mug in the white bowl", "none of the skills does"),
 ])
 def test_refusals_say_what_was_understood(text, why):
     with pytest.raises(InstructionError) as e:
@@ -122,10 +126,17 @@ def test_the_tuning_phrasings_all_read_right():
     assert not b.refused and not b.wrong, (b.refused, b.wrong)
 
 
+@pytest.mark.parametrize("path", ROUNDS, ids=lambda p: p.stem)
+def test_the_earlier_held_out_rounds_still_read_right(path):
+    """Rounds 1-5 were measured once each and then tuned on: a regression check, not an accuracy estimate."""
+    b = benchmark(path)
+    assert b.accuracy >= ROUNDS_MIN and len(b.wrong) <= HELD_OUT_MAX_WRONG, (path.name, b.accuracy, b.refused, b.wrong)
+
+
 def test_held_out_accuracy():
-    """tests/data/freeform_heldout.tsv was written before the parser and never tuned on (its header)."""
+    """tests/data/freeform_heldout6.tsv was written blind to the parser and never tuned on (its header)."""
     rows = read_phrasings(HELD_OUT)
-    assert len(rows) >= 200 and all(parse(expected).text == expected for _, expected in rows)
+    assert len(rows) >= 200 and all(e == "REFUSE" or parse(e).text == e for _, e in rows)
     b = benchmark(HELD_OUT)
     assert b.accuracy >= HELD_OUT_MIN and len(b.wrong) <= HELD_OUT_MAX_WRONG, (b.accuracy, b.refused, b.wrong)
     # every right free-form reading reads back to itself (idempotence on the parser's own output)
