@@ -119,7 +119,7 @@ def _collect(args) -> int:
     plan = make_plan(args.skills.split(",") if args.skills else None, args.split, args.mix, seed=args.seed, noise=args.noise,
                      keep_failures=args.keep_failures, image_size=args.image_size, variant=args.variant)
     command = "moo " + " ".join(sys.argv[1:]) if sys.argv[0].endswith("moo") else ""
-    st = collect(args.out, plan, args.episodes, workers=args.workers, command=command)
+    st = collect(args.out, plan, args.episodes, workers=args.workers, command=command, ray=args.ray)
     print(f"{args.out}: {st['episodes']} new episodes ({st['skipped']} slots skipped after {plan.max_attempts} failed attempts) "
           f"in {st['seconds']:.0f} s, {st['episodes_per_hour']:.0f} episodes/hour")
     return 0
@@ -135,7 +135,7 @@ def _dagger(args) -> int:
     plan = make_plan(args.skills.split(",") if args.skills else None, args.split, None if args.skills else args.mix, seed=args.seed,
                      max_attempts=1, policy=args.policy, beta=args.beta, detector=args.detector)
     command = "moo " + " ".join(sys.argv[1:]) if sys.argv[0].endswith("moo") else ""
-    st = collect(args.out, plan, args.episodes, workers=args.workers, command=command)
+    st = collect(args.out, plan, args.episodes, workers=args.workers, command=command, ray=args.ray)
     print(f"{args.out}: {st['episodes']} relabelled rollouts ({st['skipped']} not started: an object was not found) in {st['seconds']:.0f} s; "
           f"the policy succeeded in {st['policy_success']} of them")
     print(f"continue training on both: moo train --data DEMOS {args.out} --out RUN --resume --steps N")
@@ -294,7 +294,8 @@ def _eval(args) -> int:
     skills = parse_list(args.skills, tuple(SKILLS), "skill")
     splits = parse_list(args.splits, ALL_SPLITS + ("train",), "split")
     res = evaluate_many(args.policy, skills, splits, args.episodes, args.out, detector=args.detector, variant=args.variant,
-                        workers=args.workers, seed=args.seed, videos=args.videos, resume=not args.no_resume, modality=args.modality)
+                        workers=args.workers, seed=args.seed, videos=args.videos, resume=not args.no_resume, modality=args.modality,
+                        ray=args.ray)
     if args.json:
         print(json.dumps(res, indent=1))
         return 0
@@ -421,6 +422,9 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--mix", help=f"a preset instead of --skills/--split: {_mixes()} (paper: core objects in every skill, diverse in pick)")
     c.add_argument("--episodes", type=int, required=True)
     c.add_argument("--workers", type=int, default=1)
+    c.add_argument("--ray", nargs="?", const="local", metavar="ADDRESS",
+                   help="run on Ray: an instance started here with --workers CPUs (no ADDRESS), or the cluster at ADDRESS "
+                        "(auto, ray://HEAD:10001); needs the ray extra")
     c.add_argument("--seed", type=non_negative_int, default=0)
     c.add_argument("--noise", type=float, default=0.0, help="recovery noise (m) on executed actions, away from contact")
     c.add_argument("--keep-failures", action="store_true", help="also keep failed attempts, under DIR/failures")
@@ -438,6 +442,9 @@ def build_parser() -> argparse.ArgumentParser:
     dg.add_argument("--beta", type=float, default=0.0, help="share of steps the expert executes instead of the policy (beta-mixing)")
     dg.add_argument("--detector", default="miniowl", help=f"the policy's mask source: {_mask_sources()}")
     dg.add_argument("--workers", type=int, default=1)
+    dg.add_argument("--ray", nargs="?", const="local", metavar="ADDRESS",
+                    help="run on Ray: an instance started here with --workers CPUs (no ADDRESS), or the cluster at ADDRESS "
+                         "(auto, ray://HEAD:10001); needs the ray extra")
     dg.add_argument("--seed", type=non_negative_int, default=500_000, help="rollout seeds (keep them apart from the demonstrations')")
     dg.set_defaults(fn=_dagger)
 
@@ -480,6 +487,9 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--splits", default="seen,unseen_object,unseen_category")
     ev.add_argument("--episodes", type=int, default=50, help="episodes per skill x split")
     ev.add_argument("--workers", type=int, default=1)
+    ev.add_argument("--ray", nargs="?", const="local", metavar="ADDRESS",
+                    help="run on Ray: an instance started here with --workers CPUs (no ADDRESS), or the cluster at ADDRESS "
+                         "(auto, ray://HEAD:10001); needs the ray extra")
     ev.add_argument("--detector", default="miniowl", help=f"mask source: {_mask_sources()}, or a miniowl weights folder")
     ev.add_argument("--variant", default="default", help=f"robustness variant: {_variants()}")
     ev.add_argument("--seed", type=non_negative_int, default=2_000_000, help="first evaluation seed (collection seeds start at 0)")

@@ -28,14 +28,17 @@ Output folder, per policy (``OUT/<policy>/``):
     results.md       the same table in markdown
     videos/          a sample of successes and failures per cell (first frame shows boxes and mask)
 and, with several policies, ``OUT/comparison.md`` and ``OUT/comparison.png`` (a bar chart).
+
+With ``ray`` (``moo eval --ray [ADDRESS]``, :mod:`openmoo.parallel`) the episodes run as Ray actors,
+here or on a cluster; records and videos come back to this process, which writes them as above.
 """
 
 from __future__ import annotations
 
 import json
-import multiprocessing as mp
 import os
 import subprocess
+import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -44,6 +47,7 @@ import numpy as np
 
 from openmoo.catalog import EVAL_SPLITS
 from openmoo.episode import EpisodeVideo, make_agent, modality_queries, policy_label, run_episode
+from openmoo.parallel import import_ray, unordered, write_returned
 from openmoo.reports import format_comparison, format_objects, format_table, plot_comparison, plot_curve, summarize
 from openmoo.sim.env import TabletopEnv
 from openmoo.sim.skills import get_skill
@@ -69,7 +73,9 @@ _STATE: dict = {}
 
 
 def _init_worker(policy_ref: str, detector: str, modality: str, cache_dir: str | None, seed: int, video_dir: str | None,
-                 videos_per_cell: int, threads: int) -> None:
+                 videos_per_cell: int, threads: int, return_files: bool = False) -> None:
+    """``return_files`` (Ray workers, maybe on other machines): videos go back to the driver with the
+    record, under "files" as (path, bytes), instead of being written here."""
     os.environ.setdefault("LP_NUM_THREADS", "1")
     import torch
 
@@ -78,7 +84,7 @@ def _init_worker(policy_ref: str, detector: str, modality: str, cache_dir: str |
     _STATE.clear()
     queries = modality_queries(modality, detector, cache_dir)
     _STATE.update(agent=make_agent(policy_ref, detector, queries), seed=seed, video_dir=video_dir, videos=videos_per_cell, envs={},
-                  videos_written={})
+                  videos_written={}, return_files=return_files)
 
 
 def _run_job(job: Job) -> dict:
@@ -113,7 +119,12 @@ def _run_job(job: Job) -> dict:
         written[(job.cell, outcome)] = written.get((job.cell, outcome), 0) + 1
         variant = "" if job.variant == "default" else f"-{job.variant}"
         name = f"{job.skill}-{job.split}{variant}-seed{seed}-{outcome}.mp4"
-        rec["video"] = str(video.write(Path(st["video_dir"]) / name, r))
+        if st["return_files"]:
+            with tempfile.TemporaryDirectory() as scratch:
+                rec["files"] = [(str(Path(st["video_dir"]) / name), video.write(Path(scratch) / name, r).read_bytes())]
+            rec["video"] = rec["files"][0][0]
+        else:
+            rec["video"] = str(video.write(Path(st["video_dir"]) / name, r))
     return rec
 
 
@@ -167,9 +178,12 @@ def evaluate(
     progress: bool = True,
     threads: int = 1,
     modality: str = "text",
+    ray: str | None = None,
 ) -> dict:
     """Evaluate one policy (a shipped name, a checkpoint folder, or "expert"); returns the summary.
     ``modality`` (text, image, click, pointing) says how each episode names its objects (see the module docstring).
+    ``ray``: run the episodes on Ray (an address, or "local" for an instance started here; see
+    :mod:`openmoo.parallel`) with ``workers`` actors instead of local processes.
 
     With ``out``, finished episodes go to ``out/episodes.jsonl`` as they finish and a rerun with the
     same settings continues where it stopped; ``videos`` successes and failures per cell (and per
@@ -181,6 +195,8 @@ def evaluate(
     if episodes < 1:
         raise ValueError(f"episodes must be >= 1, got {episodes}")
     described = describe_policy(policy)  # a bad name or folder fails here, before any file is written
+    if ray is not None:
+        import_ray()  # and so does a missing Ray
     from openmoo.sim.variants import get_variant
 
     get_variant(variant)
@@ -221,6 +237,7 @@ def evaluate(
     bar = tqdm(total=len(wanted), initial=len(records), desc=f"eval {policy}", unit="ep", disable=not progress)
 
     def take(rec: dict) -> None:
+        write_returned(rec.pop("files", ()))
         records.append(rec)
         if log:
             log.write(json.dumps(rec) + "\n")
@@ -229,17 +246,15 @@ def evaluate(
         bar.set_postfix(success=f"{np.mean([r['success'] for r in records]):.0%}")
 
     try:
-        if workers <= 1 or len(jobs) <= 1:
+        if ray is None and (workers <= 1 or len(jobs) <= 1):
             _init_worker(*init)
             for job in jobs:
                 take(_run_job(job))
         else:
-            ctx = mp.get_context("spawn")  # torch and EGL do not survive fork
-            with ctx.Pool(min(workers, len(jobs)), initializer=_init_worker, initargs=init) as pool:
-                for rec in pool.imap_unordered(_run_job, jobs):
-                    take(rec)
-                pool.close()
-                pool.join()
+            for rec in unordered(_run_job, jobs, min(workers, len(jobs)), initializer=_init_worker,
+                                 initargs=init if ray is None else (*init, True), ray=ray,
+                                 label=lambda job: f"{job.cell} episode {job.k}"):
+                take(rec)
     finally:
         bar.close()
         if log:

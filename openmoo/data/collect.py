@@ -9,13 +9,19 @@ from (seed, k, attempt) until one succeeds (at most ``max_attempts``). Each fini
 file written atomically; a slot whose attempts all fail leaves a ``.skip`` marker. Running the same
 command again continues with the slots that have neither, so a ``kill -9`` loses at most the
 episodes in flight, and nothing is duplicated or half-written.
+
+With ``ray`` (``moo collect --ray [ADDRESS]``, :mod:`openmoo.parallel`) the same slots run as Ray
+actors, on this machine or a cluster; their files come back to this process as bytes and are
+written here, so the nodes need no shared disk and the dataset is the same, byte for byte.
+
+    python -m openmoo.data.collect --bench --episodes 40     # episodes/hour: local workers vs Ray, same plan
 """
 
 from __future__ import annotations
 
 import json
-import multiprocessing as mp
 import os
+import tempfile
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -25,6 +31,7 @@ from tqdm import tqdm
 
 from openmoo.catalog import SPLITS, check_choice
 from openmoo.data.format import EPISODE_DIR, FORMAT_VERSION, DatasetError, EpisodeRecord, episode_path, write_episode
+from openmoo.parallel import connect, import_ray, unordered, write_returned
 
 # The paper: 59,051 episodes, 13,239 of them diverse-object picks; the rest use the core objects
 # across the skills. (skill, split, share of episodes)
@@ -122,11 +129,33 @@ def dataset_header(plan: Plan, episodes: int, command: str) -> dict:
 
 # ------------------------------------------------------------------------------ worker side
 _ENVS: dict = {}
+# Ray workers (maybe on other machines) send their files back to the driver as bytes instead of writing them
+_RETURN_FILES = False
+# where they write an episode before reading its bytes back: memory where there is a tmpfs (that copy
+# needs no sync to disk; the driver's does)
+_SCRATCH = "/dev/shm" if os.access("/dev/shm", os.W_OK) else None
 
 
-def _worker_init() -> None:
+def _worker_init(return_files: bool = False) -> None:
+    global _RETURN_FILES
     os.environ.setdefault("LP_NUM_THREADS", "1")
     os.environ.setdefault("OMP_NUM_THREADS", "1")
+    _RETURN_FILES = return_files
+
+
+def _save_episode(root: Path, index: int, rec: EpisodeRecord, files: list) -> None:
+    if not _RETURN_FILES:
+        write_episode(root, index, rec)
+        return
+    with tempfile.TemporaryDirectory(dir=_SCRATCH) as scratch:  # the one episode writer, on this worker's machine
+        files.append((str(episode_path(root, index)), write_episode(Path(scratch), index, rec).read_bytes()))
+
+
+def _save_text(path: Path, text: str, files: list) -> None:
+    if _RETURN_FILES:
+        files.append((str(path), text.encode()))
+    else:
+        path.write_text(text)
 
 
 def record_episode(env, agent, seed: int, options: dict | None = None) -> EpisodeRecord:
@@ -169,6 +198,14 @@ def record_episode(env, agent, seed: int, options: dict | None = None) -> Episod
 
 
 def _collect_slot(job: tuple[str, dict, int]) -> dict:
+    """One slot, start to finish: its files are written under ``root``, or (Ray workers) returned
+    under "files" as (path, bytes), the slot's episode or skip marker last."""
+    files: list = []
+    result = _run_slot(job, files)
+    return {**result, "files": files} if _RETURN_FILES else result
+
+
+def _run_slot(job: tuple[str, dict, int], files: list) -> dict:
     from openmoo.episode import ExpertAgent
     from openmoo.sim.env import TabletopEnv
 
@@ -180,26 +217,26 @@ def _collect_slot(job: tuple[str, dict, int]) -> dict:
         _ENVS[key] = TabletopEnv(skill=skill, split=split, variant=plan.variant, image_size=plan.image_size, segmentation=False)
     env = _ENVS[key]
     if plan.policy is not None:
-        return _relabel_slot(Path(root), plan, k, env)
+        return _relabel_slot(Path(root), plan, k, env, files)
     attempts = 0
     for attempt in range(plan.max_attempts):
         seed = plan.episode_seed(k, attempt)
         rec = record_episode(env, ExpertAgent(noise=plan.noise, seed=seed), seed)
         attempts += 1
         if rec.meta["success"]:
-            write_episode(Path(root), k, rec)
+            _save_episode(Path(root), k, rec, files)
             return {"slot": k, "attempts": attempts, "success": True, "steps": len(rec.rgb)}
         if plan.keep_failures:
-            write_episode(Path(root) / "failures", k * 100 + attempt, rec)
+            _save_episode(Path(root) / "failures", k * 100 + attempt, rec, files)
     marker = episode_path(Path(root), k).with_suffix(".skip")
-    marker.write_text(json.dumps({"slot": k, "attempts": attempts, "reason": rec.meta["reason"]}))
+    _save_text(marker, json.dumps({"slot": k, "attempts": attempts, "reason": rec.meta["reason"]}), files)
     return {"slot": k, "attempts": attempts, "success": False, "steps": 0}
 
 
 _AGENTS: dict = {}
 
 
-def _relabel_slot(root: Path, plan: Plan, k: int, env) -> dict:
+def _relabel_slot(root: Path, plan: Plan, k: int, env, files: list) -> dict:
     """DAgger: one rollout of the plan's policy, every state labelled by the expert, always kept."""
     from openmoo.episode import RelabelledAgent, make_agent
 
@@ -208,10 +245,11 @@ def _relabel_slot(root: Path, plan: Plan, k: int, env) -> dict:
     seed = plan.episode_seed(k, 0)
     rec = record_episode(env, RelabelledAgent(_AGENTS[(plan.policy, plan.detector)], plan.beta, seed=seed), seed)
     if not rec.rgb:  # the detector missed an object: no state was visited
-        episode_path(root, k).with_suffix(".skip").write_text(json.dumps({"slot": k, "attempts": 1, "reason": rec.meta["reason"]}))
+        marker = episode_path(root, k).with_suffix(".skip")
+        _save_text(marker, json.dumps({"slot": k, "attempts": 1, "reason": rec.meta["reason"]}), files)
         return {"slot": k, "attempts": 1, "success": False, "steps": 0}
     rec.meta |= {"policy": plan.policy, "policy_success": rec.meta["success"], "beta": plan.beta}
-    write_episode(root, k, rec)
+    _save_episode(root, k, rec, files)
     return {"slot": k, "attempts": 1, "success": True, "steps": len(rec.rgb), "policy_success": rec.meta["policy_success"]}
 
 
@@ -224,7 +262,13 @@ def pending_slots(root: Path, episodes: int) -> list[int]:
     return [k for k in range(episodes) if k not in done]
 
 
-def collect(root: str | Path, plan: Plan, episodes: int, workers: int = 1, command: str = "", progress: bool = True) -> dict:
+def collect(root: str | Path, plan: Plan, episodes: int, workers: int = 1, command: str = "", progress: bool = True,
+            ray: str | None = None) -> dict:
+    """Collect the slots of ``root`` that have no file yet; returns counts and speed. ``ray``: run
+    them on Ray (an address, or "local" for an instance started here; see :mod:`openmoo.parallel`)
+    with ``workers`` actors instead of local processes."""
+    if ray is not None:
+        import_ray()  # a missing extra fails here, before any file is written
     root = Path(root)
     (root / EPISODE_DIR).mkdir(parents=True, exist_ok=True)
     header_path = root / "dataset.json"
@@ -249,6 +293,7 @@ def collect(root: str | Path, plan: Plan, episodes: int, workers: int = 1, comma
     bar = tqdm(total=episodes, initial=episodes - len(todo), desc="collect", unit="ep", disable=not progress)
 
     def account(r: dict) -> None:
+        write_returned(r.pop("files", ()))
         stats["attempts"] += r["attempts"]
         stats["episodes"] += int(r["success"])
         stats["skipped"] += int(not r["success"])
@@ -260,11 +305,11 @@ def collect(root: str | Path, plan: Plan, episodes: int, workers: int = 1, comma
         else:  # demonstrations: the share of attempts the expert got right (failed ones are retried)
             bar.set_postfix(success=f"{stats['episodes'] / max(stats['attempts'], 1):.1%}", ep_per_h=f"{rate:.0f}")
 
-    if workers > 1 and jobs:
-        ctx = mp.get_context("spawn")
-        with ctx.Pool(workers, initializer=_worker_init) as pool:
-            for r in pool.imap_unordered(_collect_slot, jobs, chunksize=2):
-                account(r)
+    if (workers > 1 or ray is not None) and jobs:
+        init = () if ray is None else (True,)
+        for r in unordered(_collect_slot, jobs, workers, initializer=_worker_init, initargs=init, ray=ray, chunksize=2,
+                           label=lambda job: f"slot {job[2]}"):
+            account(r)
     else:
         for j in jobs:
             account(_collect_slot(j))
@@ -273,3 +318,52 @@ def collect(root: str | Path, plan: Plan, episodes: int, workers: int = 1, comma
     stats["episodes_per_hour"] = stats["episodes"] / max(stats["seconds"], 1e-9) * 3600
     return stats
 
+
+# ------------------------------------------------------------------------------ local workers vs Ray
+def bench_engines(episodes: int = 40, workers: int = 2, ray: str = "local", mix: str = "paper", seed: int = 123) -> dict:
+    """Collection speed of the same plan with ``workers`` local processes and with ``workers`` Ray
+    actors, each into a fresh folder; connecting to Ray is not timed (starting workers is, for both)."""
+    connect(ray, workers)
+    plan = make_plan(None, "train", mix, seed=seed)
+    rows, contents = [], []
+    with tempfile.TemporaryDirectory() as tmp:
+        for engine, address in (("local", None), ("ray", ray)):
+            root = Path(tmp) / engine
+            st = collect(root, plan, episodes, workers=workers, progress=False, ray=address)
+            rows.append({"engine": engine, "workers": workers, "episodes": st["episodes"], "seconds": st["seconds"],
+                         "episodes_per_hour": st["episodes_per_hour"]})
+            contents.append({p.name: p.read_bytes() for p in (root / EPISODE_DIR).iterdir()})
+    return {"rows": rows, "ray_over_local": rows[1]["episodes_per_hour"] / max(rows[0]["episodes_per_hour"], 1e-9),
+            "identical_files": contents[0] == contents[1], "plan": {"mix": mix, "seed": seed}, "ray": ray}
+
+
+def format_bench(rep: dict) -> str:
+    lines = ["| engine | workers | episodes | seconds | episodes/hour |", "|---|---|---|---|---|"]
+    for r in rep["rows"]:
+        lines.append(f"| {r['engine']} | {r['workers']} | {r['episodes']} | {r['seconds']:.1f} | {r['episodes_per_hour']:.0f} |")
+    same = "yes" if rep["identical_files"] else "NO"
+    lines.append(f"\nRay / local: {rep['ray_over_local']:.2f}; episode files identical: {same}")
+    return "\n".join(lines)
+
+
+def _bench_main(argv: list[str] | None = None) -> int:
+    import argparse
+
+    ap = argparse.ArgumentParser(prog="python -m openmoo.data.collect", description="collection speed, local workers vs Ray, same plan")
+    ap.add_argument("--bench", action="store_true", required=True)
+    ap.add_argument("--episodes", type=int, default=40)
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--ray", default="local", metavar="ADDRESS", help="local (an instance started here; default) or a cluster's address")
+    ap.add_argument("--mix", default="paper", choices=list(MIXES))
+    ap.add_argument("--json", action="store_true")
+    args = ap.parse_args(argv)
+    rep = bench_engines(args.episodes, args.workers, args.ray, args.mix)
+    print(json.dumps(rep, indent=1) if args.json else format_bench(rep))
+    return 0
+
+
+if __name__ == "__main__":
+    # the package's own copy of this module, not this __main__ one: workers find its functions by name
+    from openmoo.data.collect import _bench_main
+
+    raise SystemExit(_bench_main())

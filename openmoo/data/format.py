@@ -80,6 +80,17 @@ class EpisodeRecord:
     seg0: np.ndarray
 
 
+# Every member gets the same date (the zip format's earliest) rather than the clock's: the same
+# episode is the same bytes whenever and wherever it is written (local workers, a Ray cluster, a rerun).
+_MEMBER_DATE = (1980, 1, 1, 0, 0, 0)
+
+
+def _member(name: str) -> zipfile.ZipInfo:
+    info = zipfile.ZipInfo(name, date_time=_MEMBER_DATE)
+    info.external_attr = 0o600 << 16  # the permissions writestr gives a member named by a string
+    return info
+
+
 def write_episode(root: Path, index: int, rec: EpisodeRecord) -> Path:
     """Write atomically: a crash leaves either no file or a complete one."""
     path = episode_path(root, index)
@@ -87,14 +98,14 @@ def write_episode(root: Path, index: int, rec: EpisodeRecord) -> Path:
     tmp = path.with_suffix(f".tmp{os.getpid()}")
     meta = dict(rec.meta, format_version=FORMAT_VERSION, steps=len(rec.rgb))
     with zipfile.ZipFile(tmp, "w", compression=zipfile.ZIP_STORED) as z:
-        z.writestr("meta.json", json.dumps(meta))
-        z.writestr("proprio.npy", _npy_bytes(rec.proprio.astype(np.float32)))
-        z.writestr("action.npy", _npy_bytes(rec.action.astype(np.float32)))
-        z.writestr("executed.npy", _npy_bytes(rec.executed.astype(np.float32)))
-        z.writestr("terminate.npy", _npy_bytes(rec.terminate.astype(np.uint8)))
-        z.writestr("seg0.png", _png_bytes((rec.seg0 + 1).astype(np.uint16)))
+        z.writestr(_member("meta.json"), json.dumps(meta))
+        z.writestr(_member("proprio.npy"), _npy_bytes(rec.proprio.astype(np.float32)))
+        z.writestr(_member("action.npy"), _npy_bytes(rec.action.astype(np.float32)))
+        z.writestr(_member("executed.npy"), _npy_bytes(rec.executed.astype(np.float32)))
+        z.writestr(_member("terminate.npy"), _npy_bytes(rec.terminate.astype(np.uint8)))
+        z.writestr(_member("seg0.png"), _png_bytes((rec.seg0 + 1).astype(np.uint16)))
         for t, frame in enumerate(rec.rgb):
-            z.writestr(f"rgb/{t:04d}.png", _png_bytes(frame))
+            z.writestr(_member(f"rgb/{t:04d}.png"), _png_bytes(frame))
     with open(tmp, "rb") as f:
         os.fsync(f.fileno())
     os.replace(tmp, path)
