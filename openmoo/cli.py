@@ -197,7 +197,12 @@ def _dataset_convert(args) -> int:
 
 
 def _bench_dataset(args) -> int:
-    from openmoo.data.bench import bench_dataset, format_report
+    from openmoo.data.bench import bench_dataset, bench_engines, format_engines, format_report
+
+    if args.ray is not None:
+        rep = bench_engines(args.episodes, int(args.workers.split(",")[-1]), args.ray)
+        print(json.dumps(rep, indent=1) if args.json else format_engines(rep))
+        return 0
 
     rep = bench_dataset(args.episodes, tuple(int(w) for w in args.workers.split(",")), args.windows)
     print(json.dumps(rep, indent=1) if args.json else format_report(rep))
@@ -543,6 +548,9 @@ def build_parser() -> argparse.ArgumentParser:
     bd.add_argument("--episodes", type=int, default=40)
     bd.add_argument("--workers", default="1,2")
     bd.add_argument("--windows", type=int, default=500)
+    bd.add_argument("--ray", nargs="?", const="local", metavar="ADDRESS",
+                    help="instead: the same plan on local workers and on Ray actors (the last --workers count each; "
+                         "no ADDRESS: a Ray instance started here)")
     bd.add_argument("--json", action="store_true")
     bd.set_defaults(fn=_bench_dataset)
     return p

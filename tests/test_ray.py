@@ -176,3 +176,13 @@ def test_without_ray_installed_the_error_names_the_extra_before_any_file(plan, t
     with pytest.raises(RuntimeError, match=r'pip install -e "\.\[ray\]"'):
         collect(tmp_path / "ds", plan, 1, ray=RAY_LOCAL, progress=False)
     assert not (tmp_path / "ds").exists()
+
+
+def test_the_engine_benchmark_prints_both_engines_and_compares_their_files(cluster, capsys):
+    """`moo bench-dataset --ray ADDRESS`: a row per engine, their ratio, and whether the files were identical."""
+    from openmoo.cli import main
+
+    assert main(["bench-dataset", "--ray", cluster, "--episodes", "2", "--workers", "2", "--json"]) == 0
+    rep = json.loads(capsys.readouterr().out)
+    assert [r["engine"] for r in rep["rows"]] == ["local", "ray"] and all(r["episodes"] == 2 for r in rep["rows"])
+    assert rep["identical_files"] is True and rep["ray_over_local"] > 0

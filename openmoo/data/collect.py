@@ -14,7 +14,7 @@ With ``ray`` (``moo collect --ray [ADDRESS]``, :mod:`openmoo.parallel`) the same
 actors, on this machine or a cluster; their files come back to this process as bytes and are
 written here, so the nodes need no shared disk and the dataset is the same, byte for byte.
 
-    python -m openmoo.data.collect --bench --episodes 40     # episodes/hour: local workers vs Ray, same plan
+    moo bench-dataset --ray --episodes 40                     # episodes/hour: local workers vs Ray, same plan
 """
 
 from __future__ import annotations
@@ -31,7 +31,7 @@ from tqdm import tqdm
 
 from openmoo.catalog import SPLITS, check_choice
 from openmoo.data.format import EPISODE_DIR, FORMAT_VERSION, DatasetError, EpisodeRecord, episode_path, write_episode
-from openmoo.parallel import connect, import_ray, unordered, write_returned
+from openmoo.parallel import import_ray, unordered, write_returned
 
 # The paper: 59,051 episodes, 13,239 of them diverse-object picks; the rest use the core objects
 # across the skills. (skill, split, share of episodes)
@@ -317,53 +317,3 @@ def collect(root: str | Path, plan: Plan, episodes: int, workers: int = 1, comma
     stats["seconds"] = time.perf_counter() - t0
     stats["episodes_per_hour"] = stats["episodes"] / max(stats["seconds"], 1e-9) * 3600
     return stats
-
-
-# ------------------------------------------------------------------------------ local workers vs Ray
-def bench_engines(episodes: int = 40, workers: int = 2, ray: str = "local", mix: str = "paper", seed: int = 123) -> dict:
-    """Collection speed of the same plan with ``workers`` local processes and with ``workers`` Ray
-    actors, each into a fresh folder; connecting to Ray is not timed (starting workers is, for both)."""
-    connect(ray, workers)
-    plan = make_plan(None, "train", mix, seed=seed)
-    rows, contents = [], []
-    with tempfile.TemporaryDirectory() as tmp:
-        for engine, address in (("local", None), ("ray", ray)):
-            root = Path(tmp) / engine
-            st = collect(root, plan, episodes, workers=workers, progress=False, ray=address)
-            rows.append({"engine": engine, "workers": workers, "episodes": st["episodes"], "seconds": st["seconds"],
-                         "episodes_per_hour": st["episodes_per_hour"]})
-            contents.append({p.name: p.read_bytes() for p in (root / EPISODE_DIR).iterdir()})
-    return {"rows": rows, "ray_over_local": rows[1]["episodes_per_hour"] / max(rows[0]["episodes_per_hour"], 1e-9),
-            "identical_files": contents[0] == contents[1], "plan": {"mix": mix, "seed": seed}, "ray": ray}
-
-
-def format_bench(rep: dict) -> str:
-    lines = ["| engine | workers | episodes | seconds | episodes/hour |", "|---|---|---|---|---|"]
-    for r in rep["rows"]:
-        lines.append(f"| {r['engine']} | {r['workers']} | {r['episodes']} | {r['seconds']:.1f} | {r['episodes_per_hour']:.0f} |")
-    same = "yes" if rep["identical_files"] else "NO"
-    lines.append(f"\nRay / local: {rep['ray_over_local']:.2f}; episode files identical: {same}")
-    return "\n".join(lines)
-
-
-def _bench_main(argv: list[str] | None = None) -> int:
-    import argparse
-
-    ap = argparse.ArgumentParser(prog="python -m openmoo.data.collect", description="collection speed, local workers vs Ray, same plan")
-    ap.add_argument("--bench", action="store_true", required=True)
-    ap.add_argument("--episodes", type=int, default=40)
-    ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--ray", default="local", metavar="ADDRESS", help="local (an instance started here; default) or a cluster's address")
-    ap.add_argument("--mix", default="paper", choices=list(MIXES))
-    ap.add_argument("--json", action="store_true")
-    args = ap.parse_args(argv)
-    rep = bench_engines(args.episodes, args.workers, args.ray, args.mix)
-    print(json.dumps(rep, indent=1) if args.json else format_bench(rep))
-    return 0
-
-
-if __name__ == "__main__":
-    # the package's own copy of this module, not this __main__ one: workers find its functions by name
-    from openmoo.data.collect import _bench_main
-
-    raise SystemExit(_bench_main())
