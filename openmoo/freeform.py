@@ -105,7 +105,7 @@ PARTICLES = frozenset((
     "carefully", "now", "just", "also", "quickly", "slowly", "properly", "there", "here", "for", "of", "at", "to", "into",
     "in", "inside", "within", "near", "nearby", "beside", "besides", "by", "alongside", "adjacent", "next", "close", "closer",
     "nearer", "toward", "towards", "onto", "on", "from", "with", "under", "underneath", "above", "below", "behind", "front",
-    "top", "between", "against", "nearby", "little", "bit", "tad", "flat", "together", "touching", "where", "sure"
+    "top", "between", "against", "little", "bit", "tad", "flat", "together", "touching", "where", "sure"
 ))
 AUXILIARIES = frozenset((
     "is", "are", "be", "being", "been", "was", "were", "should", "must", "need", "needs", "has", "have", "had", "will",
@@ -142,18 +142,17 @@ SUBJECT_VERBS = frozenset((
     "ends"
 ))
 
-# Politeness and fillers, removed from the start (repeatedly) or the end of the sentence.
+# Politeness and fillers, removed from the start (repeatedly) or the end of the sentence (after
+# _words has dropped the fillers that may stand anywhere: please, thanks, hey, ...; FILLER_WORDS).
 _LEADING = [tuple(p.split()) for p in (
-    "i would like you to", "i would like for you to", "i want you to", "i need you to", "go ahead and",
+    "i would like for you to", "i need you to", "go ahead and",
     "would you be so kind as to", "be so kind as to", "if you could", "if you would", "do me a favour and",
     "do me a favor and", "would you mind very much", "you can", "you could", "task", "command",
-    "i want to see", "i would like to see", "i would love to see", "let me see you", "can the robot", "could the robot", "will the robot", "can robot", "robot can you", "robot please",
-    "would you mind", "would you please", "could you please", "can you please", "will you please",
-    "could you", "can you", "would you", "will you", "please", "kindly", "hey", "hi", "hello", "ok", "okay", "robot",
+    "i would love to see", "let me see you", "can the robot", "could the robot", "will the robot", "can robot", "robot can you", "robot please",
+    "would you mind", "could you", "can you", "would you", "will you", "hi", "hello", "ok", "okay", "robot",
     "now", "go and", "just", "and", "then", "first", "first of all", "firstly", "make sure that", "make sure")]
-_TRAILING = [tuple(p.split()) for p in ("please", "thanks", "thank you", "for me", "now", "right now", "robot", "kindly",
-                                         "cheers", "ta", "a bit", "a little", "a little bit", "slightly", "if you can",
-                                         "if you would", "if you could", "if possible", "thanks a lot", "thank you very much")]
+_TRAILING = [tuple(p.split()) for p in ("now", "right now", "robot", "ta", "a bit", "a little", "a little bit", "slightly",
+                                         "if you can", "if you would", "if you could")]
 
 RELATIONS: dict[tuple[str, ...], str] = {
     **{tuple(p.split()): "near" for p in (
@@ -481,7 +480,7 @@ def understand(text: str, threshold: float = THRESHOLD, margin: float = MARGIN) 
         if not isinstance(text, str):
             raise
         parts = [p for p in _CLAUSE_BREAK.split(text) if p and p.strip(" ,.!?:;-)(")]
-        if len(parts) > MAX_CLAUSES:  # a message, not a text to search: at most 15 runs to read
+        if len(parts) > MAX_CLAUSES:  # a message, not a text to search: at most 20 runs to read
             raise
         for n in range(len(parts) - 1, 0, -1):
             for i in range(len(parts) - n, -1, -1):  # later first: a request follows its preamble
@@ -594,7 +593,7 @@ def _near_as_reference(text: str, reading: _Reading, threshold: float, margin: f
 # "I want the cupcake next to the plate"): with one of these, "next to Y" is the destination, not which X.
 _CARRYING_VERBS = frozenset(w for v in ("move", "put", "place", "set", "bring", "carry", "slide", "push", "shift", "drag",
                                         "get", "want", "like", "have", "need", "leave", "keep", "position", "relocate",
-                                        "nudge", "stick", "lay", "sit", "rest") for w in _inflections(v)) | {"put", "laid"}
+                                        "nudge", "stick", "lay", "sit", "rest") for w in _inflections(v)) | {"laid"}
 
 
 @functools.lru_cache(maxsize=1)
@@ -646,14 +645,12 @@ def _raw_words(text: str) -> list[str]:
 
 def _words(text: str) -> list[str]:
     text = _front(text.lower().replace("\u2019", "'"))
-    text = re.sub(r"[,;:.!?]+\s*(?:can|could|would|will) you\b(?=\s+\w)", " then ", text)
-    text = re.sub(r"[.!?]+\s+(?=\w)", " then ", text)  # a sentence ends its object phrase ("... the bowl! he is five")  # "X fell over, can you stand it up"
+    text = re.sub(r"[,;:.!?]+\s*(?:can|could|would|will) you\b(?=\s+\w)", " then ", text)  # "X fell over, can you stand it up"
+    text = re.sub(r"[.!?]+\s+(?=\w)", " then ", text)  # a sentence ends its object phrase ("... the bowl! he is five")
     text = re.sub(r"\s*;\s*", " then ", text)  # "the candle is lying down; stand it up"
     # "the can is on its side, fix it": a comma before a verb starts the action
     text = re.sub(r",\s*(\w+)", lambda m: f" then {m.group(1)}" if m.group(1) in _CLAUSE_VERBS else f" {m.group(1)}", text)
-    for pat, rep in _CONTRACTIONS:
-        text = re.sub(pat, rep, text)
-    words = [_CHAT.get(w, w) for w in re.sub(r"[^\w]+", " ", text.replace("'", " ")).split()]
+    words = [_CHAT.get(w, w) for w in _raw_words(text)]
     return _drop_fillers([w for w in words if not re.fullmatch(r"ple+a*s+e*|pl[sz]", w)])
 
 
