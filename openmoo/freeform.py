@@ -679,7 +679,7 @@ FILLER_WORDS = frozenset(("um", "umm", "uh", "uhh", "erm", "er", "hmm", "oh", "a
 _FILLER_PHRASES = [tuple(p.split()) for p in sorted((
     "when you get a sec", "when you get a second", "when you get a chance", "when you have a moment", "when you can",
     "if that is ok", "if that is okay", "if it is ok", "if it is okay", "if it is not too hard", "if you do not mind",
-    "thank you so much", "thank you very much", "thank you", "excuse me", "i think", "i guess", "let us see you",
+    "thank you so much", "thank you very much", "thank you", "thanks a lot", "excuse me", "i think", "i guess", "let us see you",
     "be a dear and", "be a love and", "do the needful and", "please do one thing", "do one thing", "real quick",
     "as well", "no cap", "right away", "at once", "if possible", "for me"), key=lambda p: -len(p.split()))]
 

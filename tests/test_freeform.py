@@ -34,7 +34,8 @@ HELD_OUT_MAX_WRONG = 5  # refusing is the designed way to fail; a wrong parse is
     ("make the can stand", "place can upright"),
     ("the orange goes in the bin", "place orange into bin"),
     ("could you put the red apple in the white bowl?", "place red apple into white bowl"),
-    ("Pick up the red soda can.", "pick red soda can"),  # fits "pick {0}" only with the object 'red soda can.'
+    ("Pick up the red soda can.", "pick red soda can"),
+    ("pick up the red apple thanks a lot", "pick red apple"),  # a filler phrase whose first word is a filler too  # fits "pick {0}" only with the object 'red soda can.'
     ("fill the white basket with the purple rubber ball", "place purple rubber ball into white basket"),  # objects swapped
     ("Pick up the green pineapple and drop it into the blue bin", "place green pineapple into blue bin"),
 ])
