@@ -38,7 +38,6 @@ from __future__ import annotations
 import json
 import os
 import subprocess
-import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -47,7 +46,7 @@ import numpy as np
 
 from openmoo.catalog import EVAL_SPLITS
 from openmoo.episode import EpisodeVideo, make_agent, modality_queries, policy_label, run_episode
-from openmoo.parallel import import_ray, unordered, write_returned
+from openmoo.parallel import import_ray, returned_file, unordered, write_returned
 from openmoo.reports import format_comparison, format_objects, format_table, plot_comparison, plot_curve, summarize
 from openmoo.sim.env import TabletopEnv
 from openmoo.sim.skills import get_skill
@@ -120,8 +119,7 @@ def _run_job(job: Job) -> dict:
         variant = "" if job.variant == "default" else f"-{job.variant}"
         name = f"{job.skill}-{job.split}{variant}-seed{seed}-{outcome}.mp4"
         if st["return_files"]:
-            with tempfile.TemporaryDirectory() as scratch:
-                rec["files"] = [(str(Path(st["video_dir"]) / name), video.write(Path(scratch) / name, r).read_bytes())]
+            rec["files"] = [returned_file(Path(st["video_dir"]) / name, lambda scratch: video.write(scratch / name, r))]
             rec["video"] = rec["files"][0][0]
         else:
             rec["video"] = str(video.write(Path(st["video_dir"]) / name, r))

@@ -28,6 +28,7 @@ import collections
 import multiprocessing as mp
 import os
 import sys
+import tempfile
 from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
 
@@ -56,6 +57,18 @@ def unordered(fn: Callable, jobs: Iterable, workers: int, initializer: Callable 
             pool.join()
     else:
         yield from _on_ray(fn, jobs, min(workers, len(jobs)), initializer, initargs, ray, label)
+
+
+# Where a Ray worker writes a file before reading its bytes back: memory where there is a tmpfs (that
+# copy needs no sync to disk; the driver's does).
+SCRATCH = "/dev/shm" if os.access("/dev/shm", os.W_OK) else None
+
+
+def returned_file(target: str | Path, write: Callable[[Path], Path]) -> tuple[str, bytes]:
+    """What a remote worker sends back for a file that belongs at ``target`` on the driver:
+    ``write(folder)`` writes it into a scratch folder of this worker and returns its path."""
+    with tempfile.TemporaryDirectory(dir=SCRATCH) as scratch:
+        return str(target), write(Path(scratch)).read_bytes()
 
 
 def write_returned(files: Iterable[tuple[str, bytes]]) -> None:
@@ -146,4 +159,4 @@ def _on_ray(fn: Callable, jobs: list, workers: int, initializer: Callable | None
             ray.kill(a)
 
 
-__all__ = ["FORWARDED_ENV", "RAY_LOCAL", "RETRIES", "connect", "import_ray", "unordered", "write_returned"]
+__all__ = ["FORWARDED_ENV", "RAY_LOCAL", "RETRIES", "connect", "import_ray", "returned_file", "unordered", "write_returned"]

@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -31,7 +30,7 @@ from tqdm import tqdm
 
 from openmoo.catalog import SPLITS, check_choice
 from openmoo.data.format import EPISODE_DIR, FORMAT_VERSION, DatasetError, EpisodeRecord, episode_path, write_episode
-from openmoo.parallel import import_ray, unordered, write_returned
+from openmoo.parallel import import_ray, returned_file, unordered, write_returned
 
 # The paper: 59,051 episodes, 13,239 of them diverse-object picks; the rest use the core objects
 # across the skills. (skill, split, share of episodes)
@@ -131,9 +130,6 @@ def dataset_header(plan: Plan, episodes: int, command: str) -> dict:
 _ENVS: dict = {}
 # Ray workers (maybe on other machines) send their files back to the driver as bytes instead of writing them
 _RETURN_FILES = False
-# where they write an episode before reading its bytes back: memory where there is a tmpfs (that copy
-# needs no sync to disk; the driver's does)
-_SCRATCH = "/dev/shm" if os.access("/dev/shm", os.W_OK) else None
 
 
 def _worker_init(return_files: bool = False) -> None:
@@ -147,8 +143,7 @@ def _save_episode(root: Path, index: int, rec: EpisodeRecord, files: list) -> No
     if not _RETURN_FILES:
         write_episode(root, index, rec)
         return
-    with tempfile.TemporaryDirectory(dir=_SCRATCH) as scratch:  # the one episode writer, on this worker's machine
-        files.append((str(episode_path(root, index)), write_episode(Path(scratch), index, rec).read_bytes()))
+    files.append(returned_file(episode_path(root, index), lambda scratch: write_episode(scratch, index, rec)))  # the one episode writer
 
 
 def _save_text(path: Path, text: str, files: list) -> None:
