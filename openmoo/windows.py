@@ -143,7 +143,6 @@ class WindowSource(torch.utils.data.IterableDataset):
                 "mask": torch.from_numpy(mask),
                 "lang": torch.from_numpy(self.langs[first + i]),
                 "proprio": torch.from_numpy(labels["proprio"][rows]),
-                "action": torch.from_numpy(labels["action"][rows]),
                 "terminate": torch.from_numpy(labels["terminate"][rows]),
                 "valid": torch.from_numpy(~pad),
             }
@@ -152,6 +151,8 @@ class WindowSource(torch.utils.data.IterableDataset):
                 length = int(offsets[i + 1] - offsets[i])
                 item["action"] = torch.from_numpy(labels["action"][offsets[i] + np.minimum(ahead, length - 1)])
                 item["action_valid"] = torch.from_numpy((ahead < length) & ~pad[:, None])
+            else:
+                item["action"] = torch.from_numpy(labels["action"][rows])
             yield item
 
 
