@@ -94,7 +94,7 @@ def train(args: argparse.Namespace) -> Path:
 
         dist.barrier()
     source = WindowSource([str(d.root) for d in datasets], cfg.history, masks, langs, args.seed + 1000 * rank + step, args.augment,
-                          shares=args.data_share, chunk=cfg.chunk)
+                          shares=args.data_share, chunk=cfg.chunk, failed_steps=args.failed_steps)
     loader = torch.utils.data.DataLoader(source, batch_size=args.batch, num_workers=args.loader_workers)
     metrics_path = out / "metrics.csv"
     columns = TRAIN_COLUMNS + (val_columns(val) if val is not None else [])
@@ -204,6 +204,7 @@ def _meta(policy, step: int, args, datasets: list[Dataset], seconds: float) -> d
         "dataset": str(datasets[0].root) if len(datasets) == 1 else [str(d.root) for d in datasets],
         "dataset_episodes": sum(len(d) for d in datasets),
         "data_share": args.data_share,
+        "failed_steps": args.failed_steps,
         "detector": args.detector if policy.uses_mask else None,
         "steps": step,
         "batch": args.batch,
@@ -316,6 +317,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--data", required=True, nargs="+", metavar="DIR", help="one or more datasets (e.g. demonstrations and DAgger rounds)")
     p.add_argument("--data-share", type=float, nargs="+", metavar="W",
                    help="share of training windows drawn from each --data folder (default: in proportion to its steps)")
+    p.add_argument("--failed-steps", type=positive_int, metavar="N",
+                   help="cut the tails of failed DAgger rollouts (meta policy_success false): train on their first N steps only "
+                        "(default: every step)")
     p.add_argument("--policy", choices=list(POLICY_CLASSES), help="policy kind (default moo)")
     p.add_argument("--preset", help=f"size preset (default moo-cpu): {', '.join(PRESETS)}")
     p.add_argument("--history", type=positive_int, help="frames per window (default 6; the expert needs only the current one)")

@@ -101,13 +101,18 @@ class WindowSource(torch.utils.data.IterableDataset):
     arrays held in memory, so a window costs an index, not six PNG decodes. ``masks`` and ``langs``
     are per episode, the datasets' episodes in order. With ``chunk`` K > 1 every frame's label is
     its own action and the K - 1 after it, (T, K, 7), with ``action_valid`` (T, K) False past the
-    episode's end."""
+    episode's end.
+
+    ``failed_steps`` N cuts the tails of failed DAgger rollouts: an episode whose meta says the
+    policy failed (``policy_success`` False) gives windows from its first N steps only, and weighs
+    by those steps. Demonstrations and successful rollouts are read whole."""
 
     def __init__(self, roots: list[str], history: int, masks: list, langs: np.ndarray, seed: int, augment: bool,
-                 shares: list[float] | None = None, chunk: int = 1):
+                 shares: list[float] | None = None, chunk: int = 1, failed_steps: int | None = None):
         self.roots = [roots] if isinstance(roots, str) else list(roots)
         self.history, self.masks, self.langs = history, masks, langs
         self.seed, self.augment, self.shares, self.chunk = seed, augment, shares, chunk
+        self.failed_steps = failed_steps
 
     def __iter__(self):
         from openmoo.policy.tokenizer import ActionTokenizer
@@ -122,6 +127,9 @@ class WindowSource(torch.utils.data.IterableDataset):
             labels["terminate"] = labels["terminate"].astype(np.int64)
             usable = np.array([i for i in range(len(ds)) if self.masks[first + i] is not None], dtype=np.int64)
             lengths = np.diff(offsets)[usable].astype(float) if len(usable) else np.zeros(0)
+            if self.failed_steps is not None and len(usable):
+                failed = np.array([ds.metas[i].get("policy_success") is False for i in usable])
+                lengths = np.where(failed, np.minimum(lengths, self.failed_steps), lengths)
             sets.append((frames, offsets, labels, usable, first, lengths))
             first += len(ds)
         steps = np.array([ln.sum() for *_, ln in sets])
@@ -131,8 +139,9 @@ class WindowSource(torch.utils.data.IterableDataset):
         rng = np.random.default_rng([self.seed, info.id if info else 0])
         while True:
             frames, offsets, labels, usable, first, lengths = sets[int(rng.choice(len(sets), p=share))]
-            i = int(usable[rng.choice(len(usable), p=lengths / lengths.sum())])
-            t = int(rng.integers(offsets[i + 1] - offsets[i]))
+            j = int(rng.choice(len(usable), p=lengths / lengths.sum()))
+            i = int(usable[j])
+            t = int(rng.integers(int(lengths[j])))  # the episode's steps, or a failed rollout's first failed_steps
             idx, pad = window_indices(t, self.history)
             rows = offsets[i] + idx
             rgb, mask = frames[rows], self.masks[first + i]

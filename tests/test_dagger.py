@@ -61,6 +61,36 @@ def test_training_reads_demonstrations_and_a_dagger_round_together(setup, tmp_pa
                  "--out", str(tmp_path / "bad")]) == 2
 
 
+def test_failed_steps_cuts_the_tails_of_failed_rollouts_only(setup, tmp_path, monkeypatch):
+    import shutil
+
+    import openmoo.windows as windows
+
+    _, _, demos = setup
+    failed = tmp_path / "failed"
+    shutil.copytree(demos, failed)  # the same expert episodes, read below as rollouts the policy failed
+
+    class Marked(Dataset):
+        @property
+        def metas(self):
+            return [m | {"policy_success": False} if self.root == failed else m for m in super().metas]
+
+    monkeypatch.setattr(windows, "Dataset", Marked)
+
+    def windows_of(root, failed_steps):
+        ds = Dataset(root)
+        assert min(ds.episode(i).steps for i in range(len(ds))) > 3
+        masks = [np.zeros((128, 128), np.float32)] * len(ds)
+        src = windows.WindowSource([str(root)], 1, masks, np.zeros((len(ds), 384), np.float32), seed=0, augment=False,
+                                   failed_steps=failed_steps)
+        first_two = {ds.episode(i).array("proprio")[t].tobytes() for i in range(len(ds)) for t in range(2)}
+        return [item["proprio"].numpy()[-1].tobytes() in first_two for _, item in zip(range(200), src)]
+
+    assert all(windows_of(failed, 2))  # a failed rollout gives windows of its first 2 steps only
+    assert not all(windows_of(failed, None))  # without the option, of every step
+    assert not all(windows_of(demos, 2))  # demonstrations (no policy_success) are read whole
+
+
 def test_bad_beta_or_policy_is_a_clear_error(setup, tmp_path, capsys):
     _, ckpt, _ = setup
     assert main(["dagger", "--policy", "no-such-policy", "--out", str(tmp_path / "x"), "--episodes", "1"]) == 2
