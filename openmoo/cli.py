@@ -16,6 +16,7 @@
     moo train --data data/paper --policy moo --out runs/moo
     moo eval --policy moo --policy rt1 --skills all --episodes 50 --workers 2 --out results/main
     moo eval --policy moo --skills pick --modality image --out results/pick-image   # exemplar crops (or click)
+    moo eval --instructions free-form --workers 2 --out results/instructions       # free-form phrasings vs unambiguous names
     moo serve                           # the web app: http://127.0.0.1:8765 (needs the serve extra)
 """
 
@@ -296,6 +297,14 @@ def _eval(args) -> int:
     from openmoo.reports import format_comparison, format_table
     from openmoo.sim.skills import SKILLS
 
+    if args.instructions:
+        return _eval_instructions(args)
+    if not args.policy:
+        raise ValueError("--policy is required (or --instructions SET)")
+    if args.limit is not None:
+        raise ValueError("--limit goes with --instructions")
+    args.episodes = 50 if args.episodes is None else args.episodes
+    args.out = args.out or "results/eval"
     skills = parse_list(args.skills, tuple(SKILLS), "skill")
     splits = parse_list(args.splits, ALL_SPLITS + ("train",), "split")
     res = evaluate_many(args.policy, skills, splits, args.episodes, args.out, detector=args.detector, variant=args.variant,
@@ -309,6 +318,23 @@ def _eval(args) -> int:
     if len(res) > 1:
         print(format_comparison(res, splits))
     print(f"results: {args.out}")
+    return 0
+
+
+def _eval_instructions(args) -> int:
+    from openmoo.eval_instructions import evaluate_instructions, format_report
+
+    default = build_parser().parse_args(["eval"])  # flags of the skills x splits evaluation must keep their defaults
+    kept = ("skills", "splits", "variant", "seed", "videos", "modality", "ray")
+    given = [f"--{k}" for k in kept if getattr(args, k) != getattr(default, k)]
+    if given or len(args.policy or ()) > 1:
+        raise ValueError("--instructions runs one policy on its lines' own scenes and seeds: "
+                         f"{', '.join(given) or 'a second --policy'} does not apply")
+    out = args.out or "results/instructions"
+    summary = evaluate_instructions(args.instructions, policy=(args.policy or ["moo"])[0], detector=args.detector,
+                                    episodes=1 if args.episodes is None else args.episodes, workers=args.workers, out=out,
+                                    limit=args.limit, resume=not args.no_resume)
+    print(json.dumps(summary, indent=1) if args.json else format_report(summary) + f"\nresults: {out}")
     return 0
 
 
@@ -486,11 +512,17 @@ def build_parser() -> argparse.ArgumentParser:
     td.set_defaults(fn=_train_detector)
 
     ev = sub.add_parser("eval", help="closed-loop success per skill x split, tables, chart, videos (parallel, resumable)")
-    ev.add_argument("--policy", action="append", required=True, metavar="NAME|DIR",
-                    help=f"a shipped policy ({_shipped()}), a checkpoint folder, or expert; repeat to compare")
+    ev.add_argument("--policy", action="append", metavar="NAME|DIR",
+                    help=f"a shipped policy ({_shipped()}), a checkpoint folder, or expert; repeat to compare "
+                         "(--instructions: one, default moo)")
+    ev.add_argument("--instructions", metavar="SET|TSV",
+                    help="instead of skills x splits: free-form instructions in closed loop against an unambiguous control, the "
+                         "held-out sets (free-form) or a file of 'free text<TAB>expected' lines (openmoo/eval_instructions.py)")
+    ev.add_argument("--limit", type=positive_int, metavar="K", help="with --instructions: the first K lines of each file")
     ev.add_argument("--skills", default="all", help=f"comma-separated skills or all: {_skills()}")
     ev.add_argument("--splits", default="seen,unseen_object,unseen_category")
-    ev.add_argument("--episodes", type=int, default=50, help="episodes per skill x split")
+    ev.add_argument("--episodes", type=int, help="episodes per skill x split (default 50); with --instructions, per line "
+                                                  "(default 1)")
     ev.add_argument("--workers", type=int, default=1)
     ev.add_argument("--ray", nargs="?", const="local", metavar="ADDRESS",
                     help="run on Ray: an instance started here with --workers CPUs (no ADDRESS), or the cluster at ADDRESS "
@@ -499,7 +531,7 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--variant", default="default", help=f"robustness variant: {_variants()}")
     ev.add_argument("--seed", type=non_negative_int, default=2_000_000, help="first evaluation seed (collection seeds start at 0)")
     ev.add_argument("--videos", type=int, default=1, help="videos of successes and of failures per cell and worker")
-    ev.add_argument("--out", default="results/eval", metavar="DIR")
+    ev.add_argument("--out", metavar="DIR", help="default results/eval (--instructions: results/instructions)")
     ev.add_argument("--no-resume", action="store_true", help="start over instead of continuing an interrupted run in --out")
     ev.add_argument("--modality", default="text", choices=_modalities(),
                     help="how each episode names its objects: text (the instruction's descriptions, default), image (an exemplar "

@@ -139,7 +139,7 @@ def code_version() -> str:
     return openmoo.__version__
 
 
-def _weights(ref: str) -> str | None:
+def weights_key(ref: str) -> str | None:
     """Content hash of the policy's weights: an evaluation resumes only with the same weights."""
     if ref == "expert":
         return None
@@ -201,7 +201,7 @@ def evaluate(
     modality_queries(modality, detector)  # a bad modality, or one the mask source cannot take, fails before any file is written
     if modality != "text" and not described["reads_mask"]:
         raise ValueError(f"modality {modality} names the objects through the mask; {policy} ({described['kind']}) reads none")
-    settings = {"policy": policy, "weights": _weights(policy), "detector": detector, "variant": variant, "seed": seed, "modality": modality}
+    settings = {"policy": policy, "weights": weights_key(policy), "detector": detector, "variant": variant, "seed": seed, "modality": modality}
     records: list[dict] = []
     log = None
     if out is not None:

@@ -993,23 +993,87 @@ def read_phrasings(path: str | Path) -> list[tuple[str, str]]:
     return rows
 
 
+def read_described(expected: str) -> Understood:
+    """The inverse of :attr:`Understood.described`, for a phrasings file's expected column: a template
+    instruction (:func:`openmoo.instruction.parse`), or the described form with each reference in
+    parentheses after its object ('pick soda can (the one on the left)'). Read by patterns, not by the
+    parser it is there to score; raises InstructionError where the text is in neither form."""
+    if "(" not in expected and ")" not in expected:
+        ins = parse(expected)
+        return Understood(ins, 1.0, "", ins.verb)
+    norm = " ".join(expected.lower().split())
+    for skill, template in TEMPLATES.items():
+        m = _described_pattern(template).match(norm)
+        if m is None:
+            continue
+        n = template.count("{")
+        objects = tuple(m[f"o{i}"].strip() for i in range(n))
+        refs = tuple(None if m[f"r{i}"] is None else read_reference(m[f"r{i}"]) for i in range(n))
+        if n == 2 and objects[0] == objects[1] and all(refs):  # "move can (the one on the left) near can (the other one)"
+            ins = Instruction(skill, template, objects)
+        else:
+            ins = make(skill, *objects)
+        u = Understood(ins, 1.0, "", template, refs)
+        if u.described != norm:
+            raise InstructionError(f"reads back as {u.described!r}; write the described form exactly so")
+        return u
+    raise InstructionError("matches none of the templates, with each reference in parentheses after its object "
+                           "(e.g. 'pick soda can (the one on the left)')")
+
+
+def _described_pattern(template: str) -> re.Pattern:
+    pat = re.escape(template)
+    for i in range(template.count("{")):
+        pat = pat.replace(re.escape(f"{{{i}}}"), rf"(?P<o{i}>[^()]+?)(?: \((?P<r{i}>[^()]*)\))?")
+    return re.compile(rf"^{pat}$")
+
+
+def read_reference(phrase: str) -> Reference:
+    """The :class:`Reference` whose ``phrase`` is this ('the one on the left', 'the second one from the
+    left', 'the one nearest to the bowl'): the inverse of Reference.phrase, found by trying every kind."""
+    p = " ".join(phrase.lower().split())
+    for kind in REFERENCE_KINDS:
+        for ordinal in range(1, 6):
+            for n_anchors in range(3):
+                try:
+                    shape = Reference(kind, ordinal, tuple(f"\x00{i}" for i in range(n_anchors))).phrase
+                except ValueError:  # not a valid combination
+                    continue
+                pat = re.escape(shape)
+                for i in range(n_anchors):
+                    pat = pat.replace(re.escape(f"\x00{i}"), "(.+?)")
+                m = re.fullmatch(pat, p)
+                if m:
+                    return Reference(kind, ordinal, tuple(g.strip() for g in m.groups()))
+    raise InstructionError(f"({phrase}) is not a reference as the parser writes it: e.g. (the one on the left), (the second one "
+                           "from the left), (the one nearest to the bowl), (the one between the bowl and the mug)")
+
+
+def same_reading(a: Understood, b: Understood) -> bool:
+    """The same skill, objects and references ('between' anchors in either order)."""
+    def key(r: Reference | None):
+        return None if r is None else (r.kind, r.ordinal, tuple(sorted(r.anchors)) if r.kind == "between" else r.anchors)
+
+    return (a.skill, a.objects) == (b.skill, b.objects) and [key(r) for r in a.references] == [key(r) for r in b.references]
+
+
 def benchmark(path: str | Path, threshold: float = THRESHOLD, margin: float = MARGIN) -> Bench:
-    """Right = the expected skill and objects (or a refusal where REFUSE is expected)."""
+    """Right = the expected skill, objects and references (or a refusal where REFUSE is expected)."""
     b = Bench([], [], [])
     for free, expected in read_phrasings(path):
-        want = None if expected == "REFUSE" else parse(expected)
+        want = None if expected == "REFUSE" else read_described(expected)
         try:
-            got = understand(free, threshold, margin).instruction
+            got = understand(free, threshold, margin)
         except InstructionError as e:
             if want is None:
                 b.right.append((free, expected))
             else:
                 b.refused.append((free, expected, str(e).split(". Rephrase")[0]))
             continue
-        if want is not None and (got.skill, got.objects) == (want.skill, want.objects):
-            b.right.append((free, got.text))
+        if want is not None and same_reading(got, want):
+            b.right.append((free, got.described))
         else:
-            b.wrong.append((free, expected, got.text))
+            b.wrong.append((free, expected, got.described))
     return b
 
 

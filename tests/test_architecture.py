@@ -39,6 +39,8 @@ ALLOWED = {
     "spatial": {"camera"},
     "spatial_scenes": {"catalog", "sim", "freeform", "detect", "episode", "spatial"},
     "run": {"catalog", "episode", "freeform", "instruction", "sim", "video", "spatial_scenes"},
+    "eval_instructions": {"catalog", "episode", "evaluate", "freeform", "instruction", "mask", "parallel", "reports", "run", "sim",
+                          "spatial_scenes"},
     "bench_expert": {"episode", "sim"},
     "serve": {"argtypes", "catalog", "episode", "freeform", "instruction", "policy", "run", "sim", "video"},
     "cli": None,  # the command line may compose anything
