@@ -8,7 +8,7 @@
     summary = evaluate_instructions("free-form", policy="moo", episodes=1, out="results/instructions")
 
 SET is ``free-form`` (the project's held-out phrasings, ``FREE_FORM``: tests/data/freeform_heldout6.tsv,
-and tests/data/spatial_heldout.tsv where it exists) or a TSV file of ``free text<TAB>expected`` lines
+and tests/data/spatial_heldout2.tsv, the rounds it was never tuned on) or a TSV file of ``free text<TAB>expected`` lines
 (``#`` comments), expected being the canonical instruction ("pick red soda can"), REFUSE, or for a
 spatial reference the parser's described form ("pick soda can (the one on the left)", "move apple
 (the second one from the left) near blue bowl", "pick soda can (the one between the bowl and the mug)").
@@ -63,7 +63,7 @@ from openmoo.reports import wilson
 INSTRUCTIONS_SEED = 7_000_000  # apart from collection, bench (1M, 3M, 6M), evaluation (2M), exemplar (4M) and gesture (5M) seeds
 LINE_STRIDE = 1_000  # seeds per line: at most this many episodes
 FILE_STRIDE = 1_000_000  # seeds per file: line numbers below FILE_STRIDE / LINE_STRIDE
-FREE_FORM = ("tests/data/freeform_heldout6.tsv", "tests/data/spatial_heldout.tsv")  # the second once it is written
+FREE_FORM = ("tests/data/freeform_heldout6.tsv", "tests/data/spatial_heldout2.tsv")  # the held-out rounds the parser was never tuned on
 SETS = {"free-form": FREE_FORM}
 ARMS = ("free-form", "unambiguous")
 # The reference kinds openmoo.spatial_scenes.truth can check a layout for; the others have no scene yet.

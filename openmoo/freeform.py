@@ -22,7 +22,10 @@ How it works, top to bottom in :func:`understand`:
    place_into with the objects swapped; "on", "behind", "away from", ... -> refused), and the bare
    verb ("put", "drop", "bring") must be near one of the verbs that carry an object somewhere (the
    pick, move_near and place_into phrases). One object: pick, knock_over or place_upright, from
-   the whole verb phrase with its particles ("push so it falls", "stand up", "hand me").
+   the whole verb phrase with its particles ("push so it falls", "stand up", "hand me"); an object
+   said alone ("the leftmost donut please") asks for it, as "hand me" does. Spatial references
+   ("the second can from the left", "the one nearest the bowl") are read first, by rules
+   (:func:`_find_references`), and a word of place never makes the verb ("right can" is no "right it").
 4. The frozen MiniLM encoder (:mod:`openmoo.text`) gives the cosine of that phrase to the nearest
    canonical verb phrase (``CANONICAL``); it is the confidence.
 5. Below ``THRESHOLD``, nearest to a two-object skill with one object ("move the mug"), or within
@@ -98,10 +101,16 @@ NOT_A_SKILL = ("tell me", "sing", "say", "show me", "describe", "explain", "fold
 ARTICLES = frozenset((
     "the", "a", "an", "this", "that", "these", "those", "my", "your", "our", "his", "her", "their", "some", "any"
 ))
-PRONOUNS = frozenset(("it", "its", "itself", "them", "they", "me", "us", "i", "you", "him", "one", "he", "she", "we", "her"))
+# Counts said before a set of objects ("there are three soap bars", "a couple of toy cars"): they
+# determine, like articles, and are no part of the description.
+QUANTIFIERS = frozenset(("few", "several", "couple", "bunch", "two", "three", "four", "five", "many", "2", "3", "4", "5"))
+ARTICLES |= QUANTIFIERS
+PRONOUNS = frozenset(("it", "its", "itself", "them", "they", "me", "us", "i", "you", "him", "one", "he", "she", "we", "her",
+                      "which", "who", "thats"))
 PARTICLES = frozenset((
     "up", "down", "over", "out", "back", "off", "away", "around", "across", "through", "upright", "vertical", "vertically",
     "straight", "right", "side", "way", "again", "and", "then", "so", "until", "till", "please", "kindly", "gently",
+    "forward", "forwards", "backward", "backwards",
     "carefully", "now", "just", "also", "quickly", "slowly", "properly", "there", "here", "for", "of", "at", "to", "into",
     "in", "inside", "within", "near", "nearby", "beside", "besides", "by", "alongside", "adjacent", "next", "close", "closer",
     "nearer", "toward", "towards", "onto", "on", "from", "with", "under", "underneath", "above", "below", "behind", "front",
@@ -193,8 +202,40 @@ REFERENCE_WORDS = (frozenset(ORDINAL_WORDS) | frozenset(_SUPERLATIVE_SIDES) | fr
                    | {"left", "other", "middle", "centre", "center", "another", "last", "between", "rear"})
 # "pick the can next to the bowl" (one-object verb): which can; "move the can next to the bowl": move_near.
 NEAR_REFERENCE_WORDS = frozenset(("next to", "right next to", "beside", "besides", "by", "near", "near to", "close to",
-                                  "close by", "alongside", "adjacent to"))
-_CLAUSE = frozenset(("that", "which", "is", "are", "thats", "sits", "stands", "lies"))  # "the can that is on the left"
+                                  "close by", "alongside", "adjacent to", "closer to", "nearer to", "nearer"))
+# Words between an object and its post-modifier: a relative clause ("the can that is on the left") or a
+# participle ("the duck sitting / located between the bin and the basket").
+_CLAUSE = frozenset(("that", "which", "is", "are", "thats", "sits", "stands", "lies", "sit", "stand", "lie", "sitting",
+                     "standing", "lying", "located", "placed", "positioned", "situated"))
+_RELATIVE = frozenset(("that", "which", "thats", "who"))
+_FINITE = frozenset(("is", "are", "sits", "stands", "lies"))
+# Side words that are also particles of a verb ("right the can", "set it right", "put it back"): read as
+# a side before an object phrase at the start of the message, after an article or after a particle
+# ("right can", "the right can", "pick up right can"); straight after a verb ("set right can") it is
+# either, and is refused (_unread_side).
+_SIDE_PARTICLES = frozenset(("right", "back"))
+_FORWARD = {"forward": "front", "forwards": "front"}  # "the ball furthest forward"
+# What the set a reference picks from can be said as, after the side: "the one on the left side of the table".
+_SURFACES = frozenset(("table", "desk", "counter", "tabletop", "workspace"))
+# Misspellings of reference words (one word each), and other ways of saying one: "left-hand" (its hyphen
+# made two words), "right most", "most left", "in between", "counting from the left". Longest first.
+_REFERENCE_TYPOS = {"rigth": "right", "rihgt": "right", "rigt": "right", "lfet": "left", "lefft": "left", "secnd": "second",
+                    "seccond": "second", "scond": "second", "frist": "first", "thrid": "third", "betwen": "between",
+                    "betweeen": "between", "bewteen": "between", "inbetween": "between", "nearst": "nearest",
+                    "closests": "closest", "furthes": "furthest"}
+_REFERENCE_SPELLINGS = sorted({
+    **{(s, "hand"): (s,) for s in ("left", "right")},
+    **{(s, "most"): (s + "most",) for s in ("left", "right", "front", "rear")},
+    **{("most", s): (s + "most",) for s in ("left", "right", "front", "rear")},
+    ("back", "most"): ("backmost",), ("most", "near"): ("nearest",), ("most", "close"): ("closest",),
+    ("most", "far"): ("farthest",), ("closet", "to"): ("closest", "to"),
+    **{(c, "from"): ("from",) for c in ("counting", "counted", "starting", "going")},
+    ("in", "between"): ("between",), ("in", "the", "middle", "between"): ("between",),
+    ("in", "the", "middle", "of"): ("between",),  # "the can in the middle of the mug and the bowl"
+    **{(m, s): (s,) for m in ("far", "very", "extreme") for s in ("left", "right", "front", "back")},  # "the far left can"
+    ("all", "the", "way"): (), ("way", "over"): ("over",),  # "the can all the way on the left", "way over on the right"
+    ("farthest", "away"): ("farthest",), ("furthest", "away"): ("furthest",),  # "farthest away from the bowl"
+}.items(), key=lambda kv: -len(kv[0]))
 
 
 class ReferenceError(InstructionError):
@@ -252,7 +293,10 @@ class _Ref:
     kind: str | None  # None: an ordinal still waiting for its side ("the second can" ... "from the left")
     ordinal: int = 1
     anchors: tuple[str, ...] = ()
-    attach: str = "next"  # next: modifies the object phrase after it (pre-modifier); prev: the one before
+    # next: modifies the object phrase after it (a pre-modifier, or a reference that opens the message:
+    # "counting from the left, grab the second duck"); prev: the one before; one: said of "one" ("the
+    # one on the left", "the front one"), which stands for an object said elsewhere (_read finds which)
+    attach: str = "next"
     words: str = ""
 
 
@@ -270,122 +314,250 @@ def _phrase_at(words: list[str], i: int) -> tuple[str, int]:
     return " ".join(words[i:j]), j
 
 
+def _is_one(words: list[str], k: int) -> bool:
+    """'one' at ``k`` stands for an object ('the one', 'that one', 'the front one'), not 'pick one'."""
+    return words[k] == "one" and (k == 0 or words[k - 1] in ARTICLES or words[k - 1].startswith("\x00"))
+
+
+def _normalise_references(words: list[str]) -> list[str]:
+    """Misspelt reference words, and other spellings of one, as the patterns read them (_REFERENCE_TYPOS,
+    _REFERENCE_SPELLINGS): 'the left-hand can' -> 'the left can', 'counting from the left' -> 'from the left'."""
+    words = [_REFERENCE_TYPOS.get(w, w) for w in words]
+    out, i = [], 0
+    while i < len(words):
+        for seq, rep in _REFERENCE_SPELLINGS:
+            if tuple(words[i:i + len(seq)]) == seq:
+                out.extend(rep)
+                i += len(seq)
+                break
+        else:
+            out.append(words[i])
+            i += 1
+    return out
+
+
 def _find_references(words: list[str]) -> tuple[list[str], list[_Ref]]:
     """Replace every reference expression in ``words`` by a placeholder token ('\\x00k', function
     kind), returning the new words and the references in order. A word of REFERENCE_WORDS that fits
     no pattern is left in place (and refused later)."""
-    out: list[str] = []
-    refs: list[_Ref] = []
+    scan = _Scan(words)
+    i = 0
+    while i < len(words):
+        j = scan.pre_modifier(i)
+        if j is None:
+            j = scan.post_modifier(i)
+        if j is None:
+            scan.out.append(words[i])
+            j = i + 1
+        i = j
+    return scan.out, scan.refs
 
-    def add(ref: _Ref) -> None:
-        out.append(f"\x00{len(refs)}")
-        refs.append(ref)
 
-    def after_object() -> bool:  # a post-modifier follows an object phrase ("the can [that is] on the left")
-        k = len(out)
+class _Scan:
+    """_find_references' state: the words, those read so far (``out``, each reference found replaced by
+    its placeholder) and the references (``refs``). Each pattern method reads at index ``i`` and returns
+    the index after what it read, or None where its pattern is not there."""
+
+    def __init__(self, words: list[str]):
+        self.words, self.n = words, len(words)
+        self.out: list[str] = []
+        self.refs: list[_Ref] = []
+
+    def add(self, ref: _Ref) -> None:
+        self.out.append(f"\x00{len(self.refs)}")
+        self.refs.append(ref)
+
+    def at(self, k: int) -> str:
+        return self.words[k] if 0 <= k < self.n else ""
+
+    def modified(self) -> str | None:
+        """What a post-modifier here is said of (_Ref.attach): the object phrase just said, past a relative
+        clause ('the can [that is] on the left'); 'one' ('the one on the left'); the next object, where no
+        object has been said yet ('counting from the left, grab the second duck'); None where it can be
+        said of nothing ('put it on the left': refused later)."""
+        out, k = self.out, len(self.out)
         while k and out[k - 1] in _CLAUSE:
             k -= 1
-        return k > 0 and _content(out[k - 1])
+        if k and _content(out[k - 1]):
+            return "prev"
+        if k and _is_one(out, k - 1):
+            return "one"
+        return None if any(_content(w) for w in out) else "next"
 
-    def drop_clause() -> None:
-        while out and out[-1] in _CLAUSE:
-            out.pop()
+    def drop_clause(self) -> None:
+        dropped = []
+        while self.out and self.out[-1] in _CLAUSE:
+            dropped.append(self.out.pop())
+        # "the can is on the left" says where the can is, not which to take: without a relative pronoun
+        # the copula stays in the verb phrase, so that the sentence is no bare request for the can
+        if set(dropped) & _FINITE and not set(dropped) & _RELATIVE:
+            self.out.append("is")
 
-    i, n = 0, len(words)
-    while i < n:
-        w = words[i]
-        nxt = words[i + 1] if i + 1 < n else ""
-        # --- pre-modifiers: "the [second] leftmost / biggest / left / other soda can"
-        if w in ORDINAL_WORDS and (nxt in _SUPERLATIVE_SIDES or nxt in _SIZES) and i + 2 < n and _content(words[i + 2]):
-            kind = _SUPERLATIVE_SIDES.get(nxt) or _SIZES[nxt]
-            add(_Ref(kind, ORDINAL_WORDS[w], words=f"{w} {nxt}"))
-            i += 2
-            continue
-        if w in ORDINAL_WORDS and _content(nxt):
-            add(_Ref(None, ORDINAL_WORDS[w], words=w))
-            i += 1
-            continue
-        if w in _SUPERLATIVE_SIDES and _content(nxt):
-            desc, j = _phrase_at(words, i + 1)
-            rel = words[j] if j < n else ""
-            if w in ("nearest", "closest", "farthest", "furthest") and rel in ("to", "from"):  # "the nearest can to the bowl"
+    def said_of(self, k: int, partitive: bool = True, bare: bool = False) -> str | None:
+        """What a pre-modifier before ``k`` is said of: the object phrase there ('next'), or 'one' ('the
+        front one'; with ``partitive``, 'the leftmost of the pears', read as 'the leftmost one of the
+        pears'; not for a side: in 'to the left of the cans', 'left of the cans' is no reference; with
+        ``bare``, a superlative with no noun: 'of the cans, grab the leftmost')."""
+        w = self.at(k)
+        if w == "one" or (partitive and w == "of" and _plural(_phrase_at(self.words, k + 1)[0])):
+            return "one"
+        if _content(w):
+            return "next"
+        return "one" if bare and self.out[-1:] == ["the"] else None
+
+    # --- pre-modifiers: "the [second] leftmost / biggest / left / other soda can", "the front one"
+    def pre_modifier(self, i: int) -> int | None:
+        words, out = self.words, self.out
+        w, nxt = words[i], self.at(i + 1)
+        after_description = bool(out) and _content(out[-1])
+        if w in ORDINAL_WORDS and (nxt in _SUPERLATIVE_SIDES or nxt in _SIZES) and (at := self.said_of(i + 2)):
+            self.add(_Ref(_SUPERLATIVE_SIDES.get(nxt) or _SIZES[nxt], ORDINAL_WORDS[w], attach=at, words=f"{w} {nxt}"))
+            return i + 2
+        if w in ORDINAL_WORDS and not after_description:  # "the second from the left tennis ball"
+            m = _side_phrase(words, i + 1)
+            if m is not None and m[2] and (at := self.said_of(m[1])):
+                self.add(_Ref(m[0], ORDINAL_WORDS[w], attach=at, words=" ".join(words[i:m[1]])))
+                return m[1]
+        if w in ORDINAL_WORDS and (at := self.said_of(i + 1)):
+            self.add(_Ref(None, ORDINAL_WORDS[w], attach=at, words=w))
+            return i + 1
+        if w in _SUPERLATIVE_SIDES and (at := self.said_of(i + 1, bare=True)):
+            j = i + 2 if nxt == "one" else _phrase_at(words, i + 1)[1]
+            if w in _NEAR_FAR and self.at(j) in ("to", "from"):  # "the nearest can to the bowl"
                 anchor, k = _phrase_at(words, j + 1)
                 near = w in ("nearest", "closest")
-                if anchor or (k < n and words[k] in _TO_VIEWER):
+                if anchor or self.at(k) in _TO_VIEWER:
                     out.extend(words[i + 1 : j])  # the object itself, then its reference
+                    at = "one" if at == "one" else "prev"
                     if anchor and anchor.split()[-1] not in _TO_VIEWER:
-                        add(_Ref("near" if near else "far", anchors=(anchor,), attach="prev", words=" ".join(words[i:k])))
+                        self.add(_Ref("near" if near else "far", anchors=(anchor,), attach=at, words=" ".join(words[i:k])))
                     else:
-                        add(_Ref("front" if near else "back", attach="prev", words=" ".join(words[i:k + (not anchor)])))
+                        self.add(_Ref("front" if near else "back", attach=at, words=" ".join(words[i:k + (not anchor)])))
                         k += not anchor
-                    i = k
-                    continue
-            add(_Ref(_SUPERLATIVE_SIDES[w], words=w))
-            i += 1
-            continue
-        if w in _SIZES and _content(nxt):
-            add(_Ref(_SIZES[w], words=w))
-            i += 1
-            continue
-        if w in _SIDES and out and out[-1] in ("the", "this", "that") and _content(nxt) and nxt not in SCENE_WORDS:
-            add(_Ref(_SIDES[w], words=w))
-            i += 1
-            continue
-        if w == "other" and out and out[-1] == "the" and _content(nxt):
-            add(_Ref("other", words="other"))
-            i += 1
-            continue
-        # --- post-modifiers: "the soda can on the left / at the back / nearest to the bowl / between X and Y"
-        if after_object():
-            m = _side_phrase(words, i)
-            if m is not None:
-                kind, j, from_ = m
-                drop_clause()
-                add(_Ref(kind, attach="prev", words=" ".join(words[i:j]) + (" (from)" if from_ else "")))
-                i = j
-                continue
-            if w in ("nearest", "closest", "farthest", "furthest"):
-                near = w in ("nearest", "closest")
-                j = i + 1 + (nxt in ("to", "from"))
-                anchor, k = _phrase_at(words, j)
-                if not anchor and k < n and words[k] in _TO_VIEWER:
-                    anchor, k = "", k + 1
-                elif anchor and anchor.split()[-1] in _TO_VIEWER:
-                    anchor = ""
-                elif not anchor:
-                    i += 1
-                    out.append(w)  # refused later: nearest to what?
-                    continue
-                drop_clause()
-                if anchor:
-                    add(_Ref("near" if near else "far", anchors=(anchor,), attach="prev", words=" ".join(words[i:k])))
-                else:
-                    add(_Ref("front" if near else "back", attach="prev", words=" ".join(words[i:k])))
-                i = k
-                continue
-            if w == "between":
-                a, j = _phrase_at(words, i + 1)
-                if a and j < n and words[j] == "and":
-                    b, k = _phrase_at(words, j + 1)
-                    if b:
-                        drop_clause()
-                        add(_Ref("between", anchors=(a, b), attach="prev", words=" ".join(words[i:k])))
-                        i = k
-                        continue
-        out.append(w)
-        i += 1
-    return out, refs
+                    return k
+            self.add(_Ref(_SUPERLATIVE_SIDES[w], attach=at, words=w))
+            return i + 1
+        if w in _SUPERLATIVE_SIDES and not after_description:  # "the furthest left can"
+            m = _extreme_side(words, i + 1)
+            if m is not None and (at := self.said_of(m[1])):
+                self.add(_Ref(m[0], attach=at, words=" ".join(words[i:m[1]])))
+                return m[1]
+        if w in _SIZES and (at := self.said_of(i + 1, bare=True)):
+            self.add(_Ref(_SIZES[w], attach=at, words=w))
+            return i + 1
+        if w in _SIDES and (at := self.said_of(i + 1, partitive=False)) and nxt not in SCENE_WORDS and _side_before(out, w):
+            self.add(_Ref(_SIDES[w], attach=at, words=w))
+            return i + 1
+        if w == "other" and out[-1:] == ["the"] and _content(nxt):
+            self.add(_Ref("other", words="other"))
+            return i + 1
+        return None
+
+    # --- post-modifiers: "the soda can on the left / at the back / nearest to the bowl / between X and Y"
+    def post_modifier(self, i: int) -> int | None:
+        words = self.words
+        w, nxt = words[i], self.at(i + 1)
+        target = self.modified()
+        if target is None:
+            return None
+        if target == "prev" and ((w == "the" and nxt in _POST_SUPERLATIVES) or (w in _INTENSIFIERS and nxt == "between")):
+            return i + 1  # dropped: "the can that is the furthest to the right", "the can right between the mug and the bowl"
+        # "the can over on the right", "the jar on the left one", "the second one from the left of the pears"
+        m = _side_phrase(words, i + (w == "over" and nxt in ("on", "at", "in")), partitive=target == "one")
+        if m is not None:
+            kind, j, from_ = m
+            if self.at(j) == "one" and not _content(self.at(j + 1)):
+                j += 1
+            return self.reference(_Ref(kind, attach=target, words=" ".join(words[i:j]) + (" (from)" if from_ else "")), j)
+        if w in ORDINAL_WORDS:  # "the jar second from left", "the tomato which is the second from the left"
+            m = _side_phrase(words, i + 1 + (nxt == "one"), partitive=target == "one")
+            if m is not None and m[2]:
+                return self.reference(_Ref(m[0], ORDINAL_WORDS[w], attach=target, words=" ".join(words[i:m[1]])), m[1])
+        if w in _SUPERLATIVE_SIDES and w not in _NEAR_FAR:  # "the carrot that is most left" (-> leftmost)
+            return self.reference(_Ref(_SUPERLATIVE_SIDES[w], attach=target, words=w), i + 1)
+        if w in _NEAR_FAR and (m := _extreme_side(words, i + 1)):  # "furthest to the left", "farthest back"
+            return self.reference(_Ref(m[0], attach=target, words=" ".join(words[i:m[1]])), m[1])
+        if w in _NEAR_FAR:
+            near = w in ("nearest", "closest")
+            anchor, k = _phrase_at(words, i + 1 + (nxt in ("to", "from")))
+            if not anchor and self.at(k) in _TO_VIEWER:
+                anchor, k = "", k + 1
+            elif anchor and anchor.split()[-1] in _TO_VIEWER:
+                anchor = ""
+            elif not anchor:
+                return None  # refused later: nearest to what?
+            kind = ("near" if near else "far") if anchor else ("front" if near else "back")
+            return self.reference(_Ref(kind, anchors=(anchor,) if anchor else (), attach=target, words=" ".join(words[i:k])), k)
+        if w == "between":
+            a, j = _phrase_at(words, i + 1)
+            b, k = _phrase_at(words, j + 1) if a and self.at(j) == "and" else ("", j)
+            if b:
+                return self.reference(_Ref("between", anchors=(a, b), attach=target, words=" ".join(words[i:k])), k)
+        # "drop the duck next to the tissue box into the bin": a place follows, so "next to the tissue box"
+        # says which duck (with no place after it, "next to" is where it goes: _near_as_reference decides)
+        j = _near_words(words, i) if target == "prev" else i
+        if j > i:
+            anchor, k = _phrase_at(words, j)
+            rel = _relation_at(words, k)
+            if anchor and rel is not None and rel[0] in ("near", "into") and _phrase_at(words, rel[1])[0]:
+                return self.reference(_Ref("near", anchors=(anchor,), attach="prev", words=" ".join(words[i:k])), k)
+        return None
+
+    def reference(self, ref: _Ref, end: int) -> int:
+        """A post-modifier found: the clause words before it go, it takes their place."""
+        self.drop_clause()
+        self.add(ref)
+        return end
 
 
-def _side_phrase(words: list[str], i: int) -> tuple[str, int, bool] | None:
-    """'on / to / at / in / from [the] [far / very] left|right|front|back [side / end / hand side]' or
-    'in front' at ``i``, not followed by 'of' (that is relative to another object, refused): (kind,
-    index after it, whether it said 'from')."""
+_NEAR_FAR = frozenset(("nearest", "closest", "farthest", "furthest"))
+_POST_SUPERLATIVES = frozenset(ORDINAL_WORDS) | frozenset(_SUPERLATIVE_SIDES)
+_INTENSIFIERS = frozenset(("right", "just", "directly", "exactly"))
+_SIDE_TAILS = (("hand", "side"), ("side",), ("end",), ("edge",), ("row",), ("corner",))  # "on the left side", "in the back row"
+_NEAR_PHRASES = sorted((tuple(p.split()) for p in NEAR_REFERENCE_WORDS), key=len, reverse=True)
+
+
+def _side_before(out: list[str], side: str) -> bool:
+    """Whether a side word said next is a pre-modifier ('the right can', 'left can'): after an article, at
+    the start of the message, or (for a side that is no verb particle) after any word but a description."""
+    said = [w for w in out if not w.startswith("\x00")]
+    if not said or said[-1] in ("the", "this", "that"):
+        return True
+    return not _content(said[-1]) and (side not in _SIDE_PARTICLES or said[-1] not in VERBS)
+
+
+def _near_words(words: list[str], i: int) -> int:
+    """The index after a NEAR_REFERENCE_WORDS phrase at ``i`` ('next to', 'beside'), or ``i``."""
+    for p in _NEAR_PHRASES:
+        if tuple(words[i:i + len(p)]) == p:
+            return i + len(p)
+    return i
+
+
+def _relation_at(words: list[str], i: int) -> tuple[str, int] | None:
+    """The kind of the relation phrase at ``i`` (RELATIONS, longest first) and the index after it."""
+    for n in (3, 2, 1):
+        if i + n <= len(words) and tuple(words[i:i + n]) in RELATIONS:
+            return RELATIONS[tuple(words[i:i + n])], i + n
+    return None
+
+
+def _of_surface(words: list[str], j: int) -> int:
+    """The index after 'of [the] table' at ``j`` ('on the left side of the table'), or ``j``."""
+    k = j + 1 + (j + 1 < len(words) and words[j + 1] == "the")
+    return k + 1 if j < len(words) and words[j] == "of" and k < len(words) and words[k] in _SURFACES else j
+
+
+def _side_phrase(words: list[str], i: int, partitive: bool = False) -> tuple[str, int, bool] | None:
+    """'on / to / at / in / from [the] [far / very] left|right|front|back [side / end / hand side] [of the
+    table]' or 'in front' at ``i``, not followed by 'of' another object (that is relative to it: refused):
+    (kind, index after it, whether it said 'from'). With ``partitive`` (said of 'one'), 'from the left of
+    the pears' counts in a set, left to be read as that ('the second one from the left of the pears')."""
     n = len(words)
     if i + 1 < n and words[i] == "in" and words[i + 1] == "front":
-        j = i + 2
+        j = _of_surface(words, i + 2)
         return None if j < n and words[j] == "of" else ("front", j, False)
-    if words[i] not in ("on", "to", "at", "in", "from", "towards", "toward"):
+    if i >= n or words[i] not in _SIDE_PREPOSITIONS:
         return None
     j = i + 1
     if j < n and words[j] == "the":
@@ -396,13 +568,74 @@ def _side_phrase(words: list[str], i: int) -> tuple[str, int, bool] | None:
         return None
     kind = _SIDES[words[j]]
     j += 1
-    for tail in (("hand", "side"), ("side",), ("end",)):
-        if tuple(words[j : j + len(tail)]) == tail:
-            j += len(tail)
-            break
-    if j < n and words[j] == "of":
+    j = _of_surface(words, _side_tail(words, j))
+    if j < n and words[j] == "of" and not (partitive and words[i] == "from" and _plural(_phrase_at(words, j + 1)[0])):
         return None
     return kind, j, words[i] == "from"
+
+
+def _side_tail(words: list[str], j: int) -> int:
+    """The index after a _SIDE_TAILS word at ``j`` ('left [hand side]', 'back [row]'), or ``j``."""
+    for tail in _SIDE_TAILS:
+        if tuple(words[j : j + len(tail)]) == tail:
+            return j + len(tail)
+    return j
+
+
+def _extreme_side(words: list[str], i: int) -> tuple[str, int] | None:
+    """'[to / towards] [the] left / right / front / back / forward [of the table]' at ``i``, after furthest /
+    closest / ...: (kind, index after it); None before 'of' another object."""
+    n, j = len(words), i
+    if j < n and words[j] in ("to", "towards", "toward"):
+        j += 1
+    if j < n and words[j] == "the":
+        j += 1
+    kind = (_SIDES.get(words[j]) or _FORWARD.get(words[j])) if j < n else None
+    if kind is None:
+        return None
+    j = _of_surface(words, _side_tail(words, j + 1))
+    return None if j < n and words[j] == "of" else (kind, j)
+
+
+def _plural(description: str) -> bool:
+    """'pears', 'chip bags', 'boxes' (not 'glass', 'thermos', 'cactus'): a set, said to pick one from."""
+    w = description.split()[-1] if description else ""
+    return len(w) > 3 and w.endswith("s") and not w.endswith(("ss", "us", "os", "is"))
+
+
+def _singular(description: str) -> str:
+    """The description of one of a set said in the plural ('so there are a few chip bags, grab the one on
+    the left' -> 'chip bag'): berries -> berry, tomatoes -> tomato (not shoes), boxes / peaches -> box /
+    peach, pears -> pear. English rules, no catalog: an irregular plural stays as said."""
+    if not _plural(description):
+        return description
+    *head, w = description.split()
+    if w.endswith("ies"):
+        w = w[:-3] + "y"
+    elif w.endswith(("ches", "shes", "xes", "zes", "sses")) or (w.endswith("oes") and len(w) > 6):
+        w = w[:-2]
+    else:
+        w = w[:-1]
+    return " ".join(head + [w])
+
+
+_SIDE_PREPOSITIONS = frozenset(("on", "to", "at", "in", "from", "towards", "toward"))
+
+
+def _unread_side(words: list[str]) -> str | None:
+    """A side said where no reference was read from it: 'on the right' said of no object ('put it on the
+    right'), or 'right' / 'back' straight before an object after a verb ('set right can': 'set right' or
+    'the right can'?). Refused: a side word left in the verb phrase would read as standing something up."""
+    for i, w in enumerate(words):
+        m = _side_phrase(words, i)
+        if m is not None:
+            return " ".join(words[i:m[1]])
+        said = words[i:i + 3]
+        if len(said) == 3 and w in _SIDE_PREPOSITIONS and said[1] in ARTICLES and said[2] in _SIDES:
+            return " ".join(said)  # "to your right": whose right?
+        if w in _SIDES and i + 1 < len(words) and _content(words[i + 1]) and words[i + 1] not in SCENE_WORDS:
+            return f"{w} {words[i + 1]}"
+    return None
 
 
 @dataclass(frozen=True)
@@ -486,7 +719,7 @@ def understand(text: str, threshold: float = THRESHOLD, margin: float = MARGIN) 
             for i in range(len(parts) - n, -1, -1):  # later first: a request follows its preamble
                 span = " ".join(parts[i:i + n])
                 try:
-                    return _understand(span, threshold, margin)
+                    return _understand(span, threshold, margin, whole=False)
                 except InstructionError:
                     continue
         raise whole from None
@@ -497,7 +730,7 @@ MAX_CLAUSES = 6
 _CLAUSE_BREAK = re.compile(r"(?<=[.!?:;,])\s+|\s+-+\s+|:\)|:\(")
 
 
-def _understand(text: str, threshold: float, margin: float) -> Understood:
+def _understand(text: str, threshold: float, margin: float, whole: bool = True) -> Understood:
     if not isinstance(text, str):
         raise InstructionError(f"instruction must be text, got {type(text).__name__}; write one of the templates:\n{_templates()}")
     canonical = _canonical(text)
@@ -508,11 +741,16 @@ def _understand(text: str, threshold: float, margin: float) -> Understood:
         _refuse(text, reading, reading.reference_error, ReferenceError)
     if len(reading.objects) == 2 and reading.relation == "near" and reading.relation_words in NEAR_REFERENCE_WORDS:
         _near_as_reference(text, reading, threshold, margin)
+    if whole and len(reading.objects) == 1 and set(reading.verb_phrase.split()) <= _ELLIPTIC_WORDS:
+        # "the leftmost donut please": the object alone is asked for; not in a clause of a message that
+        # did not read ("so there are a few chip bags, <refused>"): there it is what the rest was about
+        reading.verb_phrase = ELLIPTIC_VERB
     if not reading.objects:
         _refuse(text, reading, "it names no object (say which, e.g. 'the red apple')")
     if len(reading.objects) > 2:
         _refuse(text, reading, f"it names {len(reading.objects)} objects; a skill takes one or two")
-    if not reading.verb_phrase or (len(reading.objects) == 1 and all(w in _NOT_A_VERB for w in reading.verb_phrase.split())):
+    if not reading.verb_phrase or (len(reading.objects) == 1 and all(w in _NOT_A_VERB for w in reading.verb_phrase.split())
+                                   and reading.verb_phrase not in _SAID_AS_VERBS):  # "i need" is all auxiliary
         _refuse(text, reading, "it says nothing to do with the object")
     if not re.fullmatch(r"[a-z ]+", reading.verb_phrase):  # the encoder scores any string; the rules read English
         _refuse(text, reading, f"the verb phrase {reading.verb_phrase!r} is not English words")
@@ -535,6 +773,11 @@ def _understand(text: str, threshold: float, margin: float) -> Understood:
         compared = reading.verb_phrase
         scores = {s: _nearest(compared, phrases) for s, phrases in CANONICAL.items()}
         skill = max(scores, key=lambda s: scores[s][0])
+        if skill == "place_upright" and (side := _upright_from_side(reading, threshold, margin)):
+            which = f"to say which, say {Reference(_SIDES[side]).say('soda can')!r}; " if side in _SIDES else ""
+            _refuse(text, reading, f"{compared!r} reads as place_upright only with {side!r}, a word of where things are, not "
+                                   f"of what to do with them ({which}to stand it up, 'stand the soda can upright')",
+                    ReferenceError)
         if scores[skill][0] >= threshold and skill in TWO_OBJECTS:
             _refuse(text, reading, f"{compared!r} reads as {skill} ({scores[skill][1]!r}, {scores[skill][0]:.2f}), "
                                    f"which needs a second object, e.g. {EXAMPLES[skill]!r}")
@@ -564,17 +807,72 @@ def _understand(text: str, threshold: float, margin: float) -> Understood:
     return Understood(ins, confidence, compared, matched, tuple(refs))
 
 
+# An object said alone, with nothing to do ("the leftmost donut please", "left can", "of the pears, the one
+# nearest the bin") asks for it, as "hand me ..." does: the reading compares that verb. Only these words
+# may stand beside it ('one' and 'of' from "the one ... of the pears"); "the can is on the left" (a copula)
+# says where the can is, and is refused as before.
+ELLIPTIC_VERB = "hand me"
+_ELLIPTIC_WORDS = frozenset(("one", "of", "so", "just", "now", "please", "kindly"))
+
+
+def _upright_from_side(reading: _Reading, threshold: float, margin: float) -> str | None:
+    """The word of place (_WHERE_WORDS) a place_upright reading rests on: the verb phrase has 'right' /
+    'back' / 'side' / ... where it may say where ('the can right', 'put the can back', 'side can'), and
+    without it does not read as upright. None where it reads as upright without it ('stand the can back'
+    -> 'stand'), or says upright with it: 'right' as the verb straight before its object ('right the
+    can', 'the can fell, right it'), after set / put / turn ('set it right'), in 'right side up', 'the
+    right way up'; 'back' before up / upright / on ('put it back up', 'back on its feet') or to / into
+    standing, upright; 'on end'. A word of place never stands something up alone."""
+    words = reading.verb_phrase.split()
+
+    def says_upright(t: int) -> bool:
+        w, before, after = words[t], words[t - 1] if t else "", words[t + 1:t + 3]
+        if w == "back":
+            return after[:1] in (["up"], ["upright"], ["on"]) or (after[:1] in (["to"], ["into"]) and after[1:] in
+                                                                   (["standing"], ["upright"]))
+        if w == "side":
+            return before == "right" and after[:1] == ["up"]
+        if w == "end":
+            return before == "on"
+        if w != "right":
+            return False
+        opens = t == 0 and (reading.lead.split()[-1:] == ["right"] or after[:1] in (["it"], ["them"]))
+        return opens or before in _RIGHT_AFTER or after == ["side", "up"] or after[:1] == ["way"]
+
+    sides = [t for t, w in enumerate(words) if w in _WHERE_WORDS and not says_upright(t)]
+    if not sides:
+        return None
+    rest = [w for t, w in enumerate(words) if t not in sides]
+    # what is left must say something: a verb, or a particle of standing up ('up'), not 'at' or 'to one'
+    if any(w not in _NOT_A_VERB and (w not in PARTICLES or w in _UPRIGHT_PARTICLES) for w in rest):
+        scores = {s: _nearest(" ".join(rest), phrases)[0] for s, phrases in CANONICAL.items()}
+        if scores["place_upright"] >= threshold and all(scores["place_upright"] - v >= margin for k, v in scores.items()
+                                                        if k != "place_upright"):
+            return None
+    return words[sides[0]]
+
+
+_UPRIGHT_PARTICLES = frozenset(("up", "upright", "vertical", "vertically"))
+_RIGHT_AFTER = frozenset(("set", "put", "turn", "get", "it", "them"))  # "set it right", "put the can right"
+_WHERE_WORDS = frozenset(_SIDES) | frozenset(("side", "far", "very", "most", "hand", "end", "edge", "corner", "row", "middle",
+                                              "centre", "center"))
+
+
 def _near_as_reference(text: str, reading: _Reading, threshold: float, margin: float) -> None:
     """'pick the can next to the bowl': a verb that is clearly one of a one-object skill (cosine at least
     ``ONE_OBJECT_VERB``, and ``margin`` above the nearest way of moving an object somewhere), with
     nothing but the relation between the objects: the bowl says which can, and there is one object.
     Anything else ('move / put / place / bring the can next to the bowl', 'grab X and put it beside
     Y') is left to the two-object reading, move_near, as before references existed."""
-    between = [w for w in reading.between.split() if w not in reading.relation_words.split()]
-    phrase = " ".join(p for p in (reading.lead, reading.tail) if p)
+    # nothing but the relation, or a relative clause before it ("the bottle that is next to the bin")
+    between = [w for w in reading.between.split() if w not in reading.relation_words.split() and w not in _CLAUSE]
+    # the last action is the one done ("the bottle next to the bin is lying down, stand it up")
+    phrase = " ".join(_last_clause(" ".join(p for p in (reading.lead, reading.tail) if p).split()))
     if between or not phrase or not re.fullmatch(r"[a-z ]+", phrase):
         return
-    if set(_bare(phrase).split()) & _CARRYING_VERBS:  # "set / get / put the can by the bowl": where it goes
+    # "set / get / put the can by the bowl": where it goes; unless a particle makes the verb one of a
+    # one-object skill ("push the candle next to the box over", "put the can by the bowl upright")
+    if set(_bare(phrase).split()) & _CARRYING_VERBS and not set(phrase.split()) & _ONE_OBJECT_PARTICLES:
         return
     one = max((_nearest(phrase, CANONICAL[s]) + (s,) for s in CANONICAL if s not in TWO_OBJECTS), key=lambda t: t[0])
     move = _nearest(phrase, _move_phrases())
@@ -589,6 +887,8 @@ def _near_as_reference(text: str, reading: _Reading, threshold: float, margin: f
     reading.verb_phrase = phrase
 
 
+_ONE_OBJECT_PARTICLES = frozenset(("over", "upright"))
+_SAID_AS_VERBS = frozenset(p for phrases in CANONICAL.values() for p in phrases)
 # Verbs that say where an object ends when a place follows them ("get the lemon near the basket",
 # "I want the cupcake next to the plate"): with one of these, "next to Y" is the destination, not which X.
 _CARRYING_VERBS = frozenset(w for v in ("move", "put", "place", "set", "bring", "carry", "slide", "push", "shift", "drag",
@@ -748,18 +1048,19 @@ def _strip(words: list[str]) -> list[str]:
 def _read(text: str) -> _Reading:
     """Split normalised words into object phrases (runs of words outside the closed vocabulary) and
     the verb phrase (the rest, articles dropped), and find the relation between two objects."""
-    words, refs = _find_references(_strip(_words(text)))
+    words, refs = _find_references(_normalise_references(_strip(_words(text))))
     reading = _Reading()
     if not words:
         return reading
     kinds = ["f" if w in FUNCTION or w.startswith("\x00") else "c" for w in words]
     # The first word is the verb ("snatch the ball") unless the sentence opens with its object
     # ("the orange goes in the bin", "orange goes in bin"): then the object's run is followed by a
-    # subject verb.
+    # subject verb, or by a reference said of it ("candle nearest the mug": a verb takes no reference).
     if kinds[0] == "c" and words[0] not in _OBJECT_OPENERS:
         first_f = next((i for i, k in enumerate(kinds) if k == "f"), len(words))
         rest = [w for w in words[first_f:] if not w.startswith("\x00")]
-        if not (rest and rest[0] in SUBJECT_VERBS):
+        referred = first_f < len(words) and words[first_f].startswith("\x00") and refs[int(words[first_f][1:])].attach == "prev"
+        if not (rest and rest[0] in SUBJECT_VERBS) and not referred:
             kinds[0] = "f"
     runs: list[tuple[str, list[str]]] = []
     for w, k in zip(words, kinds):
@@ -778,6 +1079,7 @@ def _read(text: str) -> _Reading:
     phrase: list[str] = []
     n_obj = 0
     found: list[list[_Ref]] = [[] for _ in reading.objects]
+    ones: set[int] = set()  # the objects "the one ..." stands for
     lead: list[str] = []
     between: list[str] = []
     tail: list[str] = []
@@ -785,12 +1087,19 @@ def _read(text: str) -> _Reading:
         if k == "c":
             n_obj += 1
             continue
-        for w in ws:
+        for x, w in enumerate(ws):
             if w.startswith("\x00"):
                 ref = refs[int(w[1:])]
-                at = n_obj - 1 if ref.attach == "prev" else n_obj
+                if ref.attach == "one":
+                    at = _one_stands_for(n_obj, ws[x + 1:])
+                    ones.add(at)
+                else:
+                    at = n_obj - 1 if ref.attach == "prev" else n_obj
                 if 0 <= at < len(found):
                     found[at].append(ref)
+                elif ref.attach == "one":
+                    reading.reference_error = (f"{ref.words!r} is said of 'one' (or of no noun), which stands for no object "
+                                               "named in the message: name it (e.g. 'the soda can on the left')")
                 else:
                     reading.reference_error = f"{ref.words!r} says which one of an object, but it follows no object"
         ws = [w for w in ws if not w.startswith("\x00")]
@@ -805,6 +1114,7 @@ def _read(text: str) -> _Reading:
         else:
             between.extend(plain)
     reading.lead, reading.between, reading.tail = " ".join(lead), " ".join(between), " ".join(tail)
+    reading.objects = [_singular(o) if k in ones else o for k, o in enumerate(reading.objects)]
     for o, rs in zip(reading.objects, found):
         ref, why = _combine(o, rs)
         reading.references.append(ref)
@@ -815,12 +1125,26 @@ def _read(text: str) -> _Reading:
                                    "known (e.g. 'the soda can on the left', 'the second soda can from the left', 'the leftmost "
                                    "soda can', 'the biggest soda can', 'the soda can nearest to the bowl', 'the soda can between "
                                    "the bowl and the plate', 'the other soda can')")
+    side = _unread_side(words)
+    if side and reading.objects and not reading.reference_error:
+        reading.reference_error = (f"{side!r} says a side, but not which object it picks (say e.g. 'the soda can on the "
+                                   "right', 'the right soda can'; or, to stand it up, 'stand the soda can upright')")
     if reading.relation == "with" and set(phrase) & _GROUP_VERBS:
         reading.relation = "near"  # "group the red brick with the blue brick"
     elif reading.relation == "with" and not (set(phrase) & _FILL_VERBS):
         reading.relation = "other"  # "hit the can with the ball": only "fill Y with X" reverses the objects
     reading.verb_phrase = " ".join(_last_clause(phrase))
     return reading
+
+
+def _one_stands_for(n_obj: int, after: list[str]) -> int:
+    """Which object 'one' with a reference stands for, given the objects said before it (``n_obj``) and
+    the words after it in its run: the last object said before ('so there are a few chip bags, grab the
+    one on the left'), else the object it opens ('the front one of the pears', 'the one at the back, the
+    water bottle'); -1 when neither ('pick the one on the left')."""
+    if n_obj:
+        return n_obj - 1
+    return n_obj if all(w in ARTICLES or w in ("one", "of") or w.startswith("\x00") for w in after) else -1
 
 
 def _combine(obj: str, refs: list[_Ref]) -> tuple[Reference | None, str | None]:

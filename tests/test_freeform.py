@@ -218,7 +218,8 @@ def test_understood_text_shows_the_reference():
     ("pick the second soda can", "counted from where"),
     ("pick the other soda can", "other than which"),
     ("pick the soda can to the left of the bowl", "not one of the forms known"),
-    ("pick the one on the left", "not one of the forms known"),  # which object?
+    ("pick the one on the left", "stands for no object"),  # which object?
+    ("put the one on the left in the bowl", "stands for no object"),  # the bowl is where it goes, not what 'one' is
     ("move the soda can near the soda can", "say which is which"),
     ("pick the middle soda can", "not one of the forms known"),
     ("pick the leftmost soda can on the right", "more than one reference"),
@@ -249,3 +250,139 @@ def test_reference_sentences_are_read_or_refused(text):
     assert len(u.references) == len(u.objects) and all(o.strip() for o in u.objects)
     again = understand(u.spoken)
     assert (again.instruction, again.references) == (u.instruction, u.references)
+
+
+# --- spatial phrasings: more ways of saying a reference ------------------------------------------
+from openmoo.freeform import read_described, same_reading  # noqa: E402
+
+SPATIAL = DATA / "spatial_heldout.tsv"
+# 211/240 = 87.9 % right when these rules were finished, 2 refused, 27 wrong: 24 of them read "can" where
+# the expected column has the catalog's "soda can" (the parser knows no catalog: it keeps the noun said).
+# 2 points of slack.
+SPATIAL_MIN = 0.859
+SPATIAL_MAX_WRONG = 5  # wrong beyond "can" for "soda can" (3 when measured)
+
+
+def _only_the_noun(expected: str, got: str) -> bool:
+    """A wrong reading that is right but for the user's "can" against the file's "soda can"."""
+    return same_reading(read_described(expected.replace("soda can", "can")), read_described(got))
+
+
+def test_spatial_phrasings_read_right():
+    b = benchmark(SPATIAL)
+    wrong = [w for w in b.wrong if not _only_the_noun(w[1], w[2])]
+    assert b.accuracy >= SPATIAL_MIN and len(wrong) <= SPATIAL_MAX_WRONG, (b.accuracy, b.refused, wrong)
+
+
+@pytest.mark.parametrize("text, canonical, refs", [
+    ("right can", "pick can", (Reference("right"),)),
+    ("right dumbbell", "pick dumbbell", (Reference("right"),)),
+    ("back chip bag", "pick chip bag", (Reference("back"),)),
+    ("the can over on the right side", "pick can", (Reference("right"),)),
+    ("pick up right can", "pick can", (Reference("right"),)),  # after a particle, not a verb: a side
+    ("stand the right can up", "place can upright", (Reference("right"),)),
+])
+def test_a_side_word_is_never_the_upright_verb(text, canonical, refs):
+    u = understand(text)
+    assert (u.text, u.references) == (canonical, refs)
+
+
+@pytest.mark.parametrize("text", [
+    "set right can",  # 'set right' (stand it up) or 'the right can'?
+    "grab right can",
+    "put back can",
+    "the can right",
+    "put the can back",  # where it was, not upright
+])
+def test_a_side_word_that_may_be_the_verb_is_refused(text):
+    with pytest.raises(ReferenceError):
+        understand(text)
+
+
+@pytest.mark.parametrize("text", ["right the green soda can", "set the can right", "turn the silver soda can right side up",
+                                  "put the blue soda can the right way up", "stand the can back up",
+                                  "the can fell down, can you put it back up"])
+def test_right_and_back_still_stand_things_up_as_verbs(text):
+    assert understand(text).skill == "place_upright"
+
+
+_SPATIAL_WORDS = ["left", "right", "front", "back", "the", "can", "soda", "bowl", "on", "at", "to", "in", "of", "side",
+                  "table", "far", "most", "hand", "second", "from", "one", "pick", "grab", "knock", "over", "please"]
+
+
+@settings(max_examples=150, deadline=None)
+@given(st.lists(st.sampled_from(_SPATIAL_WORDS), max_size=8).filter(lambda ws: ws[:1] != ["right"]).map(" ".join))
+def test_no_side_word_stands_anything_up(text):
+    """With no word of standing up but side words ('right' as the verb opens the sentence: left out),
+    nothing reads as place_upright."""
+    try:
+        u = understand(text)
+    except InstructionError:
+        return
+    assert u.skill != "place_upright", (text, u)
+
+
+@pytest.mark.parametrize("text, canonical, refs", [
+    # an object alone asks for it, with or without a reference
+    ("leftmost donut please", "pick donut", (Reference("left"),)),
+    ("the red soda can please", "pick red soda can", (None,)),
+    ("candle nearest the mug", "pick candle", (Reference("near", 1, ("mug",)),)),
+    # more ways of saying a side
+    ("take the right-hand candle", "pick candle", (Reference("right"),)),
+    ("pick the candle furthest to the left", "pick candle", (Reference("left"),)),
+    ("the rubber ball that's furthest forward, grab it", "pick rubber ball", (Reference("front"),)),
+    ("pick up the carrot that is most left", "pick carrot", (Reference("left"),)),
+    ("pick the right most pear", "pick pear", (Reference("right"),)),
+    ("take the teddy bear on the left side of the table", "pick teddy bear", (Reference("left"),)),
+    ("please pick up the water bottle at the front of the table", "pick water bottle", (Reference("front"),)),
+    ("i want the jar on the left one", "pick jar", (Reference("left"),)),
+    # 'the one ...': the object said elsewhere in the message
+    ("so there are a few chip bags, grab the one on the left", "pick chip bag", (Reference("left"),)),
+    ("there are three soap bars, pick up the one at the front", "pick soap bar", (Reference("front"),)),
+    ("of the tomatoes, the one on the left please", "pick tomato", (Reference("left"),)),
+    ("the front one of the pears", "pick pear", (Reference("front"),)),
+    ("the one at the back, the water bottle, knock it over", "knock water bottle over", (Reference("back"),)),
+    # ordinals after the object, and counting from a side said first
+    ("take the jar second from left", "pick jar", (Reference("left", 2),)),
+    ("2nd from left donut", "pick donut", (Reference("left", 2),)),
+    ("counting from the left, grab the second rubber duck", "pick rubber duck", (Reference("left", 2),)),
+    ("pick up the 2nd thermos counting from the left", "pick thermos", (Reference("left", 2),)),
+    # typos of reference words
+    ("pick the secnd water bottle from the left", "pick water bottle", (Reference("left", 2),)),
+    ("pick up the banana on the rigth", "pick banana", (Reference("right"),)),
+    ("grab the rubber duck closet to the basket", "pick rubber duck", (Reference("near", 1, ("basket",)),)),
+    ("grab the rubber duck betwen the bin and the basket", "pick rubber duck", (Reference("between", 1, ("bin", "basket")),)),
+    ("take the jar in between the bin and the mug", "pick jar", (Reference("between", 1, ("bin", "mug")),)),
+    # references in the other skills' messages
+    ("put the left tennis ball in the gray bin", "place tennis ball into gray bin", (Reference("left"), None)),
+    ("drop the rubber duck next to the tissue box into the blue bin", "place rubber duck into blue bin",
+     (Reference("near", 1, ("tissue box",)), None)),
+    ("push the candle next to the tissue box over", "knock candle over", (Reference("near", 1, ("tissue box",)),)),
+    ("the water bottle next to the bin is lying down, stand it up please", "place water bottle upright",
+     (Reference("near", 1, ("bin",)),)),
+    ("the can over on the right fell, stand it back up", "place can upright", (Reference("right"),)),
+])
+def test_more_reference_forms(text, canonical, refs):
+    test_references(text, canonical, refs)
+
+
+@pytest.mark.parametrize("text, canonical", [
+    # a carrying verb with "beside / near Y" says where it goes, as "get the lemon near the basket" does
+    ("get the lego brick beside the basket", "move lego brick near basket"),
+    ("push the candle next to the tissue box", "move candle near tissue box"),
+    # with no verb, "X by Y" says where X should be, as "red apple next to white bowl" does
+    ("the can by the bin", "move can near bin"),
+])
+def test_near_without_a_one_object_verb_is_where_it_goes(text, canonical):
+    u = understand(text)
+    assert u.text == canonical and u.references == (None, None)
+
+
+@pytest.mark.parametrize("text, why", [
+    ("the can is on the left", "nothing to do"),  # says where it is: no bare request
+    ("pick the apple to the left of the cans", "not one of the forms known"),  # relative to the cans, not one of them
+    ("put it on the right", "follows no object"),
+])
+def test_spatial_statements_are_refused(text, why):
+    with pytest.raises(InstructionError, match=why):
+        understand(text)
