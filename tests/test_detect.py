@@ -227,3 +227,30 @@ def test_bench_detector_compares_a_weights_folder_with_the_shipped_one(tmp_path,
     assert set(rep["results"]) == {"miniowl", str(out), "oracle"}
     for name in ("miniowl", str(out)):
         assert rep["results"][name]["description"]["total"] >= 1 and rep["results"][name]["lying_object"]["total"] >= 1
+
+
+def test_train_detector_resumes_where_it_stopped_and_refuses_another_recipe(tmp_path, capsys):
+    import json
+
+    import torch
+
+    from openmoo.cli import main
+
+    out = tmp_path / "owl"
+    base = ["train-detector", "--batch", "2", "--render-workers", "0", "--out", str(out)]
+    assert main(base + ["--steps", "2"]) == 0
+    first = torch.load(out / "train_state.pt", weights_only=False)
+    assert first["step"] == 2
+    assert main(base + ["--steps", "3"]) == 2  # the folder holds a run: continue it, or another --out
+    assert "--resume" in capsys.readouterr().err
+    assert main(base + ["--steps", "3", "--resume"]) == 0
+    st = torch.load(out / "train_state.pt", weights_only=False)
+    cfg = json.loads((out / "config.json").read_text())
+    assert st["step"] == cfg["train"]["steps"] == 3 and st["images"] == 6 and st["seconds"] > first["seconds"]
+    assert any(not torch.equal(v, first["model"][k]) for k, v in st["model"].items())  # the third step trained on
+    assert st["optimizer"]["state"] and len(open(out / "metrics.csv").readline().split(",")) == 9
+    assert main(base + ["--steps", "4", "--resume", "--hard-share", "0.1"]) == 2
+    err = capsys.readouterr().err
+    assert "another recipe" in err and "--hard-share 0.5 -> 0.1" in err
+    assert main(["train-detector", "--steps", "1", "--resume", "--out", str(tmp_path / "none")]) == 2
+    assert "does not exist" in capsys.readouterr().err

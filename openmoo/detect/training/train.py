@@ -35,7 +35,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-from openmoo.argtypes import non_negative_int
+from openmoo.argtypes import non_negative_int, positive_int
 from openmoo.catalog import load_catalog
 from openmoo.detect.heldout import HELDOUT_GENERATOR_SEEDS, HELDOUT_OBJECTS, HELDOUT_PARAPHRASE, training_phrasings
 from openmoo.detect.miniowl import FORMAT_VERSION, MiniOwl, cxcywh_to_xyxy, exemplar_canvas, image_query_vector
@@ -240,19 +240,27 @@ def train(args: argparse.Namespace) -> Path:
     ema = MiniOwl()
     ema.load_state_dict(model.state_dict())
     opt = torch.optim.AdamW(model.parameters(), lr=args.lr, weight_decay=0.01)
+    out = Path(args.out)
+    step, images, prior = 0, 0, 0.0
+    state_path = out / TRAIN_STATE
+    if args.resume:
+        step, images, prior = _resume(state_path, args, model, ema, opt)
+    elif state_path.exists():
+        raise ValueError(f"{out} holds an unfinished or finished detector run ({TRAIN_STATE}): continue it with --resume, "
+                         "or give another --out")
     catalog_ids = [o.id for o in cat if o.id in index]
-    stream = SceneStream(catalog_ids, index, args.seed, scene_skills=tuple(args.scene_skills.split(",")), hard_share=args.hard_share,
+    # a resumed run renders scenes it has not seen: the stream's seed moves on with the step
+    stream = SceneStream(catalog_ids, index, args.seed + 1_000_003 * step, scene_skills=tuple(args.scene_skills.split(",")), hard_share=args.hard_share,
                          procedural_share=args.procedural_share, procedural_seed=args.procedural_seed,
                          procedural_objects=args.procedural_objects, hard_negatives=args.hard_negatives)
     loader = torch.utils.data.DataLoader(stream, batch_size=args.batch, num_workers=args.render_workers, prefetch_factor=4 if args.render_workers else None)
-    out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    log = open(out / "metrics.csv", "w")
-    log.write("step,images,seconds,loss,focal,softmax,l1,giou,top1\n")
-    t0 = time.perf_counter()
+    log = open(out / "metrics.csv", "a" if step else "w")
+    if not step:
+        log.write("step,images,seconds,loss,focal,softmax,l1,giou,top1\n")
+    t0 = time.perf_counter() - prior  # wall clock over every run that led here
     deadline = t0 + args.minutes * 60
-    step, images = 0, 0
-    bar = tqdm(desc="train-detector", unit="step", total=args.steps or None)
+    bar = tqdm(desc="train-detector", unit="step", total=args.steps or None, initial=step)
     it = iter(loader)
     while (args.steps and step < args.steps) or (not args.steps and time.perf_counter() < deadline):
         batch = next(it)
@@ -279,9 +287,12 @@ def train(args: argparse.Namespace) -> Path:
         if step % 20 == 0:
             log.write(f"{step},{images},{time.perf_counter() - t0:.1f}," + ",".join(f"{res[k].item():.4f}" for k in ("loss", "focal", "softmax", "l1", "giou", "top1")) + "\n")
             log.flush()
+        if step % args.save_every == 0:
+            _save_state(state_path, args, model, ema, opt, step, images, time.perf_counter() - t0)
     bar.close()
     log.close()
     seconds = time.perf_counter() - t0
+    _save_state(state_path, args, model, ema, opt, step, images, seconds)
     state = {k: v.detach().contiguous() for k, v in ema.state_dict().items()}
     save_file(state, str(out / "model.safetensors"))
     cfg = {
@@ -302,8 +313,43 @@ def train(args: argparse.Namespace) -> Path:
     return out
 
 
+TRAIN_STATE = "train_state.pt"
+# what a resumed run must share with the run it continues (the budget, threads and workers may change)
+_RECIPE = ("batch", "lr", "ema", "bf16", "seed", "scene_skills", "hard_share", "text_noise", "procedural_share", "procedural_seed",
+           "procedural_objects", "hard_negatives")
+
+
+def _save_state(path: Path, args, model, ema, opt, step: int, images: int, seconds: float) -> None:
+    """Everything a --resume needs, written whole or not at all (a kill mid-write leaves the last one)."""
+    tmp = path.with_suffix(".tmp")
+    torch.save({"model": model.state_dict(), "ema": ema.state_dict(), "optimizer": opt.state_dict(), "step": step,
+                "images": images, "seconds": seconds, "recipe": {k: getattr(args, k) for k in _RECIPE}}, tmp)
+    tmp.replace(path)
+
+
+def _resume(path: Path, args, model, ema, opt) -> tuple[int, int, float]:
+    if not path.exists():
+        raise ValueError(f"--resume: {path} does not exist (no detector run to continue in {path.parent}); drop --resume to start one")
+    try:
+        st = torch.load(path, map_location="cpu", weights_only=False)
+        model.load_state_dict(st["model"])
+        ema.load_state_dict(st["ema"])
+        opt.load_state_dict(st["optimizer"])
+    except Exception as e:  # a truncated or foreign file
+        raise ValueError(f"--resume: {path} is not a readable detector training state ({type(e).__name__}: {e}); "
+                         "delete it to start over") from None
+    changed = [f"--{k.replace('_', '-')} {st['recipe'][k]!r} -> {getattr(args, k)!r}" for k in _RECIPE if st["recipe"].get(k) != getattr(args, k)]
+    if changed:
+        raise ValueError(f"--resume: the run in {path.parent} was made with another recipe ({'; '.join(changed)}); "
+                         "resume with its settings, or give another --out")
+    return int(st["step"]), int(st["images"]), float(st["seconds"])
+
+
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", default="openmoo/detect/weights/miniowl")
+    p.add_argument("--resume", action="store_true", help="continue the run in --out from its last saved state (the budget, "
+                   "--minutes or --steps, counts the whole run)")
+    p.add_argument("--save-every", type=positive_int, default=200, metavar="STEPS", help="save the training state every STEPS steps")
     p.add_argument("--minutes", type=float, default=20.0, help="wall-clock budget (ignored with --steps)")
     p.add_argument("--steps", type=int, default=0)
     p.add_argument("--batch", type=int, default=32)
