@@ -57,7 +57,7 @@ from openmoo.catalog import CatalogError, load_catalog
 from openmoo.evaluate import weights_key, code_version, describe_policy
 from openmoo.freeform import REFERENCE_KINDS, Understood, read_described, same_reading, understand
 from openmoo.instruction import InstructionError
-from openmoo.parallel import unordered
+from openmoo.parallel import each
 from openmoo.reports import wilson
 
 INSTRUCTIONS_SEED = 7_000_000  # apart from collection, bench (1M, 3M, 6M), evaluation (2M), exemplar (4M) and gesture (5M) seeds
@@ -357,15 +357,9 @@ def evaluate_instructions(
         bar.set_postfix({arm: f"{_rate(records, arm):.0%}" for arm in ARMS})
 
     try:
-        init = (policy, detector, threads)
-        if len(jobs) == 1 or (jobs and workers <= 1):
-            _init_worker(*init)
-            for job in jobs:
-                take(_run_job(job))
-        elif jobs:
-            for recs in unordered(_run_job, jobs, min(workers, len(jobs)), initializer=_init_worker, initargs=init,
-                                  label=lambda job: f"{job.line.file}:{job.line.number} episode {job.k}"):
-                take(recs)
+        for recs in each(_run_job, jobs, workers, _init_worker, (policy, detector, threads),
+                         label=lambda job: f"{job.line.file}:{job.line.number} episode {job.k}"):
+            take(recs)
     finally:
         bar.close()
         if log:

@@ -46,7 +46,7 @@ import numpy as np
 
 from openmoo.catalog import EVAL_SPLITS
 from openmoo.episode import EpisodeVideo, make_agent, modality_queries, policy_label, run_episode
-from openmoo.parallel import import_ray, returned_file, unordered, write_returned
+from openmoo.parallel import each, import_ray, returned_file, write_returned
 from openmoo.reports import format_comparison, format_objects, format_table, plot_comparison, plot_curve, summarize
 from openmoo.sim.env import TabletopEnv
 from openmoo.sim.skills import get_skill
@@ -244,15 +244,9 @@ def evaluate(
         bar.set_postfix(success=f"{np.mean([r['success'] for r in records]):.0%}")
 
     try:
-        if ray is None and (workers <= 1 or len(jobs) <= 1):
-            _init_worker(*init)
-            for job in jobs:
-                take(_run_job(job))
-        else:
-            for rec in unordered(_run_job, jobs, min(workers, len(jobs)), initializer=_init_worker,
-                                 initargs=init if ray is None else (*init, True), ray=ray,
-                                 label=lambda job: f"{job.cell} episode {job.k}"):
-                take(rec)
+        for rec in each(_run_job, jobs, workers, _init_worker, init if ray is None else (*init, True), ray=ray,
+                        label=lambda job: f"{job.cell} episode {job.k}"):
+            take(rec)
     finally:
         bar.close()
         if log:

@@ -4,6 +4,7 @@
     unordered(fn, jobs, workers=2, initializer=init, initargs=args)                        # spawn processes here
     unordered(fn, jobs, workers=2, initializer=init, initargs=args, ray="local")           # a Ray instance started here
     unordered(fn, jobs, workers=32, initializer=init, initargs=args, ray="ray://head:10001")  # a Ray cluster
+    each(fn, jobs, workers=1, initializer=init, initargs=args)                             # one worker: in this process
 
 ``fn(job)`` and ``initializer(*initargs)`` are module-level functions (they travel by name, so every
 worker needs openmoo installed). Each worker runs the initializer once, then jobs one at a time,
@@ -57,6 +58,19 @@ def unordered(fn: Callable, jobs: Iterable, workers: int, initializer: Callable 
             pool.join()
     else:
         yield from _on_ray(fn, jobs, min(workers, len(jobs)), initializer, initargs, ray, label)
+
+
+def each(fn: Callable, jobs: list, workers: int, initializer: Callable, initargs: tuple = (), ray: str | None = None,
+         label: Callable = repr) -> Iterator:
+    """:func:`unordered`, except that one worker (or one job) without Ray runs here, in this process,
+    after ``initializer(*initargs)``: no pool to spawn for a single episode. No jobs: nothing runs."""
+    if not jobs:
+        return
+    if ray is None and (workers <= 1 or len(jobs) == 1):
+        initializer(*initargs)
+        yield from map(fn, jobs)
+    else:
+        yield from unordered(fn, jobs, min(workers, len(jobs)), initializer=initializer, initargs=initargs, ray=ray, label=label)
 
 
 # Where a Ray worker writes a file before reading its bytes back: memory where there is a tmpfs (that
