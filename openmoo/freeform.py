@@ -495,7 +495,7 @@ class _Scan:
                 return self.reference(_Ref("between", anchors=(a, b), attach=target, words=" ".join(words[i:k])), k)
         # "drop the duck next to the tissue box into the bin": a place follows, so "next to the tissue box"
         # says which duck (with no place after it, "next to" is where it goes: _near_as_reference decides)
-        j = _near_words(words, i) if target == "prev" else i
+        j = _after_phrase(words, i, _NEAR_PHRASES) if target == "prev" else i  # 'next to', 'beside'
         if j > i:
             anchor, k = _phrase_at(words, j)
             rel = _relation_at(words, k)
@@ -526,9 +526,9 @@ def _side_before(out: list[str], side: str) -> bool:
     return not _content(said[-1]) and (side not in _SIDE_PARTICLES or said[-1] not in VERBS)
 
 
-def _near_words(words: list[str], i: int) -> int:
-    """The index after a NEAR_REFERENCE_WORDS phrase at ``i`` ('next to', 'beside'), or ``i``."""
-    for p in _NEAR_PHRASES:
+def _after_phrase(words: list[str], i: int, phrases) -> int:
+    """The index after the first of ``phrases`` (word tuples) found at ``i``, or ``i``."""
+    for p in phrases:
         if tuple(words[i:i + len(p)]) == p:
             return i + len(p)
     return i
@@ -568,18 +568,10 @@ def _side_phrase(words: list[str], i: int, partitive: bool = False) -> tuple[str
         return None
     kind = _SIDES[words[j]]
     j += 1
-    j = _of_surface(words, _side_tail(words, j))
+    j = _of_surface(words, _after_phrase(words, j, _SIDE_TAILS))  # 'left [hand side]', 'back [row]'
     if j < n and words[j] == "of" and not (partitive and words[i] == "from" and _plural(_phrase_at(words, j + 1)[0])):
         return None
     return kind, j, words[i] == "from"
-
-
-def _side_tail(words: list[str], j: int) -> int:
-    """The index after a _SIDE_TAILS word at ``j`` ('left [hand side]', 'back [row]'), or ``j``."""
-    for tail in _SIDE_TAILS:
-        if tuple(words[j : j + len(tail)]) == tail:
-            return j + len(tail)
-    return j
 
 
 def _extreme_side(words: list[str], i: int) -> tuple[str, int] | None:
@@ -593,7 +585,7 @@ def _extreme_side(words: list[str], i: int) -> tuple[str, int] | None:
     kind = (_SIDES.get(words[j]) or _FORWARD.get(words[j])) if j < n else None
     if kind is None:
         return None
-    j = _of_surface(words, _side_tail(words, j + 1))
+    j = _of_surface(words, _after_phrase(words, j + 1, _SIDE_TAILS))
     return None if j < n and words[j] == "of" else (kind, j)
 
 
@@ -958,14 +950,13 @@ def _drop_fillers(words: list[str]) -> list[str]:
     """Chat fillers and hedges anywhere in the sentence ("um", "lol", "when you get a sec", "as well")."""
     out, i = [], 0
     while i < len(words):
-        for p in _FILLER_PHRASES:
-            if tuple(words[i:i + len(p)]) == p:
-                i += len(p)
-                break
-        else:
-            if words[i] not in FILLER_WORDS:
-                out.append(words[i])
-            i += 1
+        j = _after_phrase(words, i, _FILLER_PHRASES)
+        if j > i:
+            i = j
+            continue
+        if words[i] not in FILLER_WORDS:
+            out.append(words[i])
+        i += 1
     return out
 
 
