@@ -248,14 +248,13 @@ def _env(skill: str, split: str, make):
 
 def _scene(want: Understood, seed: int):
     """(env, episode seed, reset options) of the expected instruction's scene, as `moo run` builds it."""
-    from openmoo.run import scene_env, scene_options
+    from openmoo.run import scene_env, scene_options, scene_split
     from openmoo.sim.env import TabletopEnv
     from openmoo.spatial_scenes import build
 
     catalog, size = _STATE["catalog"], _STATE["agent"].image_size
     if not any(want.references):
-        env = scene_env(want.instruction, catalog, image_size=size)
-        env = _env(want.skill, env.split, lambda: env)
+        env = _env(want.skill, scene_split(want.instruction, catalog), lambda: scene_env(want.instruction, catalog, image_size=size))
         return env, seed, scene_options(want.instruction, catalog)
     env = _env(want.skill, "train", lambda: TabletopEnv(skill=want.skill, split="train", catalog=catalog, image_size=size))
     episode_seed, options, _ = build(env, want.skill, want.objects, want.references, seed)

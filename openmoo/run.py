@@ -137,10 +137,14 @@ def scene_options(ins, catalog, distractors: list[str] | None = None) -> dict:
     return options
 
 
+def scene_split(ins, catalog) -> str:
+    """The split an instruction's scene is drawn from: its first object's."""
+    return _split_of(catalog.get(ins.objects[0]))
+
+
 def scene_env(ins, catalog, variant: str = "default", image_size: int = 128) -> TabletopEnv:
     """The environment an instruction's scene lives in: its skill, the split of its first object."""
-    return TabletopEnv(skill=ins.skill, split=_split_of(catalog.get(ins.objects[0])), variant=variant, catalog=catalog,
-                       image_size=image_size)
+    return TabletopEnv(skill=ins.skill, split=scene_split(ins, catalog), variant=variant, catalog=catalog, image_size=image_size)
 
 
 def _queries(ins, policy: str, detector: str, image_queries: list | None, clicks: list | None) -> list | None:
