@@ -2,6 +2,7 @@
 
     moo bench-expert --episodes 100 --workers 2            # the README's table
     moo bench-expert --episodes 5 --skills pick --json     # a quick look
+    moo bench-expert --episodes 40 --splits train --noise 0.01 --noise-near 0.003 --speed-steps 20   # how much noise it survives
 """
 
 from __future__ import annotations
@@ -24,15 +25,15 @@ def _worker_init() -> None:
     os.environ.setdefault("LP_NUM_THREADS", "1")  # llvmpipe: one render thread per worker
 
 
-def _episode(task: tuple[str, str, int]) -> dict:
+def _episode(task: tuple[str, str, int, float, float]) -> dict:
     from openmoo.episode import ExpertAgent, run_episode
     from openmoo.sim.env import TabletopEnv
 
-    skill, split, seed = task
+    skill, split, seed, noise, noise_near = task
     key = (skill, split)
     if key not in _ENVS:
         _ENVS[key] = TabletopEnv(skill=skill, split=split, segmentation=False)
-    r = run_episode(_ENVS[key], ExpertAgent(), seed)
+    r = run_episode(_ENVS[key], ExpertAgent(noise=noise, seed=seed, noise_near=noise_near), seed)
     return {"skill": skill, "split": split, "seed": seed, "success": r.success, "reason": r.reason, "target": r.targets[0],
             "steps": r.steps, "failure": r.failure}
 
@@ -66,12 +67,17 @@ def step_speed(steps: int = 300, segmentation: bool = True, seed: int = 0) -> fl
     return done / env_seconds
 
 
-def bench_expert(episodes: int, workers: int, skills: list[str], splits: list[str], speed_steps: int = 300) -> dict:
+def bench_expert(episodes: int, workers: int, skills: list[str], splits: list[str], speed_steps: int = 300,
+                 noise: float = 0.0, noise_near: float = 0.0) -> dict:
+    """``noise`` / ``noise_near``: the expert's execution noise away from / near objects
+    (:class:`openmoo.sim.expert.Expert`), to measure how much of it the expert still succeeds with."""
+    if not (noise >= 0 and noise_near >= 0):
+        raise ValueError(f"--noise and --noise-near are standard deviations in metres, >= 0; got {noise}, {noise_near}")
     speed = {
         "steps_per_s_rgb_seg": step_speed(speed_steps, segmentation=True),
         "steps_per_s_rgb": step_speed(speed_steps, segmentation=False),
     }
-    tasks = [(sk, sp, BENCH_SEED + i) for sk in skills for sp in splits for i in range(episodes)]
+    tasks = [(sk, sp, BENCH_SEED + i, noise, noise_near) for sk in skills for sp in splits for i in range(episodes)]
     results = []
     t0 = time.perf_counter()
     bar = tqdm(total=len(tasks), desc="expert episodes", unit="ep")
@@ -104,6 +110,7 @@ def bench_expert(episodes: int, workers: int, skills: list[str], splits: list[st
         "success": table,
         "failures": dict(failures),
         "cpu_count": os.cpu_count(),
+        "noise": {"far": noise, "near": noise_near},
     }
 
 
@@ -112,6 +119,8 @@ def format_report(rep: dict, skills: list[str], splits: list[str]) -> str:
     lines = [
         f"control steps/s, one process, 128x128: RGB+segmentation {s['steps_per_s_rgb_seg']:.0f}, RGB only {s['steps_per_s_rgb']:.0f}",
         f"expert episodes/hour with {s['workers']} worker(s): {s['episodes_per_hour']:.0f}",
+        *([f"execution noise per step: {rep['noise']['far']} m away from objects, {rep['noise']['near']} m near them"]
+          if any(rep.get("noise", {}).values()) else []),
         "",
         "| skill | " + " | ".join(splits) + " |",
         "|---|" + "---|" * len(splits),
@@ -120,7 +129,7 @@ def format_report(rep: dict, skills: list[str], splits: list[str]) -> str:
         cells = []
         for sp in splits:
             c = rep["success"][f"{sk}/{sp}"]
-            cells.append(f"{c['success']}/{c['episodes']} ({c['success'] / max(c['episodes'], 1):.0%})")
+            cells.append(f"{c['success']}/{c['episodes']} ({c['success'] / max(c['episodes'], 1):.0%}), {c['mean_steps']:.1f} steps")
         lines.append(f"| {sk} | " + " | ".join(cells) + " |")
     if rep["failures"]:
         lines.append("")

@@ -109,7 +109,8 @@ def _bench_expert(args) -> int:
 
     skills = args.skills.split(",")
     splits = args.splits.split(",")
-    rep = bench_expert(args.episodes, args.workers, skills, splits, speed_steps=args.speed_steps)
+    rep = bench_expert(args.episodes, args.workers, skills, splits, speed_steps=args.speed_steps, noise=args.noise,
+                       noise_near=args.noise_near)
     print(json.dumps(rep, indent=1) if args.json else format_report(rep, skills, splits))
     return 0
 
@@ -117,8 +118,11 @@ def _bench_expert(args) -> int:
 def _collect(args) -> int:
     from openmoo.data import collect, make_plan
 
+    for flag, v in (("--noise", args.noise), ("--noise-near", args.noise_near)):
+        if not v >= 0:
+            raise ValueError(f"{flag} is a standard deviation in metres, >= 0; got {v}")
     plan = make_plan(args.skills.split(",") if args.skills else None, args.split, args.mix, seed=args.seed, noise=args.noise,
-                     keep_failures=args.keep_failures, image_size=args.image_size, variant=args.variant)
+                     noise_near=args.noise_near, keep_failures=args.keep_failures, image_size=args.image_size, variant=args.variant)
     command = "moo " + " ".join(sys.argv[1:]) if sys.argv[0].endswith("moo") else ""
     st = collect(args.out, plan, args.episodes, workers=args.workers, command=command, ray=args.ray)
     print(f"{args.out}: {st['episodes']} new episodes ({st['skipped']} slots skipped after {plan.max_attempts} failed attempts) "
@@ -443,6 +447,8 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--skills", default="pick,move_near,knock_over,place_upright,place_into")
     b.add_argument("--splits", default="train,unseen_object,unseen_category")
     b.add_argument("--speed-steps", type=int, default=300)
+    b.add_argument("--noise", type=float, default=0.0, metavar="M", help="execution noise per step away from objects (m)")
+    b.add_argument("--noise-near", type=float, default=0.0, metavar="M", help="execution noise per step near objects and in contact (m)")
     b.add_argument("--json", action="store_true")
     b.set_defaults(fn=_bench_expert)
 
@@ -458,6 +464,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "(auto, ray://HEAD:10001); needs the ray extra")
     c.add_argument("--seed", type=non_negative_int, default=0)
     c.add_argument("--noise", type=float, default=0.0, help="recovery noise (m) on executed actions, away from contact")
+    c.add_argument("--noise-near", type=float, default=0.0, metavar="M",
+                   help="the same noise near objects and in contact (DART-style recovery data; the expert still succeeds "
+                        "with 0.003, about half its picks fail with 0.005)")
     c.add_argument("--keep-failures", action="store_true", help="also keep failed attempts, under DIR/failures")
     c.add_argument("--image-size", type=int, default=128)
     c.add_argument("--variant", default="default")

@@ -78,14 +78,18 @@ class ExpertAgent:
     name = "expert"
     image_size = 128
 
-    def __init__(self, noise: float = 0.0, seed: int | None = None):
+    def __init__(self, noise: float = 0.0, seed: int | None = None, noise_near: float = 0.0):
         from openmoo.sim.expert import Expert
 
-        self.expert = Expert(noise=noise, seed=seed)
+        self.expert = Expert(noise=noise, seed=seed, noise_near=noise_near)
 
     @property
     def noise(self) -> float:
         return self.expert.noise
+
+    @property
+    def noise_near(self) -> float:
+        return self.expert.noise_near
 
     def begin(self, env: TabletopEnv, obs: dict) -> Grounding:
         return Grounding(list(env.episode.instruction.objects))

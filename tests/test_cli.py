@@ -51,6 +51,14 @@ def test_bench_expert_tiny(capsys):
     assert rep["speed"]["steps_per_s_rgb_seg"] > 0
 
 
+def test_bench_expert_with_noise_says_so_and_refuses_a_negative_one(capsys):
+    args = ["bench-expert", "--episodes", "1", "--skills", "pick", "--splits", "train", "--speed-steps", "5"]
+    assert main(args + ["--noise", "0.01", "--noise-near", "0.003"]) == 0
+    assert "0.01 m away from objects, 0.003 m near them" in capsys.readouterr().out
+    assert main(args + ["--noise-near", "-0.1"]) == 2
+    assert "--noise-near" in capsys.readouterr().err
+
+
 def test_detect_draws_boxes(tmp_path, capsys):
     import numpy as np
     from PIL import Image

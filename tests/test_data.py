@@ -151,3 +151,16 @@ def test_open_episode_files_are_bounded(small, monkeypatch):
     assert len(ds) > 2
     frames = [ds.episode(i).rgb(0) for i in range(len(ds))] + [ds.episode(0).rgb(1)]
     assert len(fmt._open_files) <= 2 and all(f.shape == (128, 128, 3) for f in frames)
+
+
+def test_near_noise_is_part_of_the_plan_and_the_meta(tmp_path):
+    """An expert dataset without near-object noise keeps the header it had before the option
+    existed; one with it records it, and resuming it with another value is refused."""
+    assert "noise_near" not in make_plan(["pick"], "train", None, seed=1).comparable()
+    root = tmp_path / "dart"
+    plan = make_plan(["pick"], "train", None, seed=1, noise=0.01, noise_near=0.003)
+    collect(root, plan, 1, progress=False)
+    assert json.loads((root / "dataset.json").read_text())["plan"]["noise_near"] == 0.003
+    assert Dataset(root).episode(0).meta["noise_near"] == 0.003
+    with pytest.raises(DatasetError, match="different plan"):
+        collect(root, make_plan(["pick"], "train", None, seed=1, noise=0.01, noise_near=0.002), 1, progress=False)

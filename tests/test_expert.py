@@ -41,3 +41,30 @@ def test_noise_changes_execution_not_labels_and_expert_still_succeeds():
         if term or trunc:
             break
     assert differed >= 3 and info["success"], info["reason"]
+
+
+def test_near_noise_perturbs_the_steps_far_noise_leaves_clean_and_the_expert_still_succeeds():
+    """`noise_near` (DART-style) perturbs exactly the steps that the far-only noise leaves alone
+    (near an object or holding it); labels stay the expert's clean action."""
+    env = TabletopEnv(skill="pick", segmentation=False)
+    far, both, clean = Expert(noise=0.01, seed=0), Expert(noise=0.01, noise_near=0.003, seed=0), Expert()
+    env.reset(seed=5)
+    near_steps = perturbed_near = 0
+    while True:
+        s, f = both.act(env), far.act(env)
+        label = clean.act(env).action
+        np.testing.assert_array_equal(s.action, label)
+        if not both._far_from_objects(env.world):
+            near_steps += 1
+            np.testing.assert_array_equal(f.executed, label)  # the far-only noise never acts here
+            perturbed_near += int(not np.array_equal(s.executed, label))
+        _, _, term, trunc, info = env.step({"action": s.executed, "terminate": int(s.terminate)})
+        if term or trunc:
+            break
+    assert near_steps >= 5 and perturbed_near == near_steps
+    assert info["success"], info["reason"]
+
+
+def test_negative_noise_is_refused():
+    with pytest.raises(ValueError, match="noise_near"):
+        Expert(noise_near=-0.001)

@@ -49,6 +49,7 @@ class Plan:
     entries: list[tuple[str, str, float]]  # (skill, split, weight)
     seed: int = 0
     noise: float = 0.0
+    noise_near: float = 0.0  # the expert's noise near objects and in contact (DART-style); 0: none there
     keep_failures: bool = False
     max_attempts: int = 5
     image_size: int = 128
@@ -74,6 +75,8 @@ class Plan:
         if self.policy is None:  # expert datasets: the header reads as it did before DAgger existed
             for k in ("policy", "beta", "detector"):
                 d.pop(k)
+        if not self.noise_near:  # ... and as it did before near-object noise existed
+            d.pop("noise_near")
         return d
 
 
@@ -185,6 +188,7 @@ def record_episode(env, agent, seed: int, options: dict | None = None) -> Episod
         "failure": r.failure,
         "truncated": r.truncated,
         "noise": getattr(agent, "noise", 0.0),
+        **({"noise_near": agent.noise_near} if getattr(agent, "noise_near", 0.0) else {}),
         "variant": env.variant.name,
         "detections": None,  # filled in beside the episode by the detector (detections/<name>/)
     }
@@ -216,7 +220,7 @@ def _run_slot(job: tuple[str, dict, int], files: list) -> dict:
     attempts = 0
     for attempt in range(plan.max_attempts):
         seed = plan.episode_seed(k, attempt)
-        rec = record_episode(env, ExpertAgent(noise=plan.noise, seed=seed), seed)
+        rec = record_episode(env, ExpertAgent(noise=plan.noise, seed=seed, noise_near=plan.noise_near), seed)
         attempts += 1
         if rec.meta["success"]:
             _save_episode(Path(root), k, rec, files)

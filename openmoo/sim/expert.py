@@ -350,10 +350,16 @@ class Expert:
 
     noise: std of Gaussian noise (metres; 5x that in radians) added to the executed translation and
     rotation while the hand is at least ``noise_clearance`` from every object and holds nothing.
+    noise_near: the same kind of noise, usually smaller, on the other steps (near an object or
+    holding one): DART-style recovery data, the states a policy's own small errors lead to where
+    precision matters, each labelled with the expert's correction. Measured: the expert still
+    succeeds with 3 mm there; with 5 mm on every step about half its picks fail, with 1 cm nearly all.
     """
 
-    def __init__(self, noise: float = 0.0, noise_clearance: float = 0.05, seed: int | None = None):
-        self.noise, self.noise_clearance = noise, noise_clearance
+    def __init__(self, noise: float = 0.0, noise_clearance: float = 0.05, seed: int | None = None, noise_near: float = 0.0):
+        if not (noise >= 0 and noise_near >= 0):
+            raise ValueError(f"expert noise must be >= 0 metres, got noise={noise}, noise_near={noise_near}")
+        self.noise, self.noise_clearance, self.noise_near = noise, noise_clearance, noise_near
         self.rng = np.random.default_rng(seed)
 
     def act(self, env: TabletopEnv) -> ExpertStep:
@@ -365,9 +371,10 @@ class Expert:
         t = oracle(w, ep.start)
         a = to_action(w, t)
         executed = a.copy()
-        if self.noise > 0 and self._far_from_objects(w):
-            executed[:3] += self.rng.normal(0, self.noise, 3)
-            executed[3:6] += self.rng.normal(0, 5 * self.noise, 3)
+        std = (self.noise if self._far_from_objects(w) else self.noise_near) if self.noise or self.noise_near else 0.0
+        if std > 0:
+            executed[:3] += self.rng.normal(0, std, 3)
+            executed[3:6] += self.rng.normal(0, 5 * std, 3)
             executed = np.clip(executed, ACTION_LOW, ACTION_HIGH).astype(np.float32)
         return ExpertStep(a, bool(t.terminate), executed)
 
