@@ -291,7 +291,9 @@ def _bench_detector(args) -> int:
     img = np.random.default_rng(0).integers(0, 256, (128, 128, 3), dtype=np.uint8)
     lat = {f"{n} (128x128, 2 queries, batch 1)": latency_ms(d, img, ["An image of a red soda can", "An image of a blue bowl"]) for n, d in dets.items()}
     if not args.no_owlvit_timing:
-        lat["owlvit B/32 architecture (random weights, 768x768, 2 queries, bf16)"] = owlvit_b32_latency_ms()
+        from openmoo.hardware import fast_bf16
+
+        lat[f"owlvit B/32 architecture (random weights, 768x768, 2 queries, {'bf16' if fast_bf16() else 'fp32'})"] = owlvit_b32_latency_ms()
     print(json.dumps({"results": rep, "latency_ms": lat}, indent=1) if args.json else format_report(rep, lat))
     return 0
 

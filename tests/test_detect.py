@@ -254,3 +254,21 @@ def test_train_detector_resumes_where_it_stopped_and_refuses_another_recipe(tmp_
     assert "another recipe" in err and "--hard-share 0.5 -> 0.1" in err
     assert main(["train-detector", "--steps", "1", "--resume", "--out", str(tmp_path / "none")]) == 2
     assert "does not exist" in capsys.readouterr().err
+
+
+def test_bf16_autocast_defaults_to_what_the_cpu_does_natively(monkeypatch):
+    """Emulated bf16 is about 90x slower than fp32 on a CPU without bf16 instructions: the detector
+    uses it only where it is native (OPENMOO_BF16 overrides the CPU's flags)."""
+    from openmoo import hardware
+    from openmoo.detect.miniowl import MiniOwlDetector
+
+    try:
+        for value, expected in (("0", False), ("1", True)):
+            monkeypatch.setenv("OPENMOO_BF16", value)
+            hardware.fast_bf16.cache_clear()
+            assert hardware.fast_bf16() is expected
+            assert MiniOwlDetector.load().bf16 is expected
+        assert MiniOwlDetector.load(threshold=None).bf16 is True and MiniOwlDetector(MiniOwlDetector.load().model, {}, bf16=False).bf16 is False
+    finally:
+        monkeypatch.delenv("OPENMOO_BF16")
+        hardware.fast_bf16.cache_clear()

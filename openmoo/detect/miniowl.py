@@ -21,6 +21,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from openmoo.hardware import fast_bf16
 from openmoo.detect.base import Detection, DetectorError, Query, QueryResult, check_image, check_queries, strip_prompt
 
 NAME = "miniowl"
@@ -128,9 +129,10 @@ class MiniOwlDetector:
 
     name = NAME
 
-    def __init__(self, model: MiniOwl, config: dict, threshold: float = 0.0, bf16: bool = True):
+    def __init__(self, model: MiniOwl, config: dict, threshold: float = 0.0, bf16: bool | None = None):
         self.model = model.eval()
-        self.bf16 = bf16  # bf16 autocast for the image tower (AMX CPUs); heads and logits stay fp32
+        # bf16 autocast for the image tower where the CPU has bf16 (default; see openmoo.hardware); heads and logits stay fp32
+        self.bf16 = fast_bf16() if bf16 is None else bf16
         self.config = config
         self.version = str(config.get("version", "1"))
         self.threshold = threshold

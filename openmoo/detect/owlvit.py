@@ -19,12 +19,16 @@ DEFAULT_MODELS = {"owlvit": "google/owlvit-base-patch32", "owlv2": "google/owlv2
 class OwlViTDetector:
     version = "1"
 
-    def __init__(self, model: str | None = None, variant: str = "owlvit", threshold: float = 0.1, bf16: bool = True,
+    def __init__(self, model: str | None = None, variant: str = "owlvit", threshold: float = 0.1, bf16: bool | None = None,
                  device: str = "cpu", processor=None, model_obj=None):
         if variant not in DEFAULT_MODELS:
             raise DetectorError(f"unknown OWL variant {variant!r}; valid: {', '.join(DEFAULT_MODELS)}")
         self.name = variant
-        self.threshold, self.bf16, self.device = threshold, bf16, device
+        from openmoo.hardware import fast_bf16
+
+        # bf16 autocast where it is native (the CPU's bf16 instructions, or a GPU), else fp32
+        self.threshold, self.device = threshold, device
+        self.bf16 = (device != "cpu" or fast_bf16()) if bf16 is None else bf16
         import torch
 
         self._torch = torch

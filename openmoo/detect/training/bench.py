@@ -239,11 +239,15 @@ def latency_ms(detector, image: np.ndarray, queries: list, runs: int = 30) -> fl
     return (time.perf_counter() - t) / runs * 1e3
 
 
-def owlvit_b32_latency_ms(runs: int = 3, bf16: bool = True) -> float:
-    """The OWL-ViT B/32 architecture (random weights, 768 x 768, 2 text queries) on this CPU."""
+def owlvit_b32_latency_ms(runs: int = 3, bf16: bool | None = None) -> float:
+    """The OWL-ViT B/32 architecture (random weights, 768 x 768, 2 text queries) on this CPU (bf16
+    autocast where the CPU has it, by default)."""
     import torch
     from transformers import OwlViTConfig, OwlViTForObjectDetection
 
+    from openmoo.hardware import fast_bf16
+
+    bf16 = fast_bf16() if bf16 is None else bf16
     model = OwlViTForObjectDetection(OwlViTConfig()).eval()
     pix = torch.randn(1, 3, 768, 768)
     ids = torch.randint(0, 1000, (2, 16))

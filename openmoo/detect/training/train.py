@@ -230,6 +230,10 @@ def train(args: argparse.Namespace) -> Path:
     torch.manual_seed(args.seed)
     if args.threads:
         torch.set_num_threads(args.threads)
+    if args.bf16 is None:  # where the CPU has bf16 instructions (emulated bf16 is about 90x slower than fp32)
+        from openmoo.hardware import fast_bf16
+
+        args.bf16 = fast_bf16()
     if args.procedural_share > 0 and args.procedural_objects == 0:
         raise ValueError("--procedural-share needs a pool: --procedural-objects N (N >= 1)")
     cat = load_catalog()
@@ -355,7 +359,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--batch", type=int, default=32)
     p.add_argument("--lr", type=float, default=2e-3)
     p.add_argument("--ema", type=float, default=0.995)
-    p.add_argument("--bf16", action=argparse.BooleanOptionalAction, default=True)
+    p.add_argument("--bf16", action=argparse.BooleanOptionalAction, default=None,
+                   help="bf16 autocast (default: where the CPU has bf16 instructions, AMX or AVX-512 BF16)")
     p.add_argument("--render-workers", type=int, default=1)
     p.add_argument("--threads", type=int, default=1, help="torch threads for the training process")
     p.add_argument("--seed", type=non_negative_int, default=0)
