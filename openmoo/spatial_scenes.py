@@ -10,6 +10,10 @@ blue, ... soda cans; copies of the object where the description names one object
 usual layout. The target is instruction object 0 (what the success predicate judges), so a layout is
 kept only where the ground truth (the objects' table positions, with ``MARGIN`` to spare) makes the
 reference pick object 0: layouts are tried with seeds derived from the episode's seed, in order.
+A "between" reference is seldom met by chance, so there a layout that misses it is tried again with
+object 0 moved onto the anchors' segment, the anchors moved apart where they stand too close and
+the objects the draw found no room for put in (the reset option ``object_xy``, kept in the scene's
+options, so a reset with them gives the same scene).
 
 Ground truth reads the simulator (positions; the segmentation for the boxes a choice is scored
 against): it is for building and scoring scenes only; the resolver sees the detector's boxes.
@@ -30,6 +34,9 @@ MARGIN = 0.05  # metres: the truth's winner leads the next by this much (left / 
 MAX_TRIES = 200  # layouts tried for one scene
 BENCH_SEED = 6_000_000  # apart from the other benches' and evaluation seeds
 BENCH_KINDS = ("left", "right", "front", "back", "left2", "near", "between")
+LAYOUT_TRIES = 100  # anchor pairs tried on one drawn layout for a "between" scene
+PAIR_DRAWS = 4000  # anchor pairs drawn to find those far enough apart
+DRAWS = 30  # places drawn for one other object of such an arrangement
 
 
 def matching(catalog: Catalog, description: str) -> list[ObjectSpec]:
@@ -96,28 +103,40 @@ def truth(env: TabletopEnv, index: int, reference, alike: list[int], anchors: li
         d = sorted(((np.linalg.norm(pos[i] - pos[anchors[0]]) * (1 if kind == "near" else -1), i) for i in alike))
         return d[0][1] == index and abs(d[1][0] - d[0][0]) >= MARGIN
     if kind == "between":
-        a, b = pos[anchors[0]], pos[anchors[1]]
-        ab = b - a
-        best = []
-        for i in alike:
-            rel = pos[i] - a
-            t = rel @ ab / (ab @ ab)
-            off = abs(rel[0] * ab[1] - rel[1] * ab[0]) / np.linalg.norm(ab)
-            if 0.15 < t < 0.85:
-                best.append((off, i))
-        best.sort()
-        return bool(best) and best[0][1] == index and best[0][0] < 0.04 and (len(best) == 1 or best[1][0] - best[0][0] >= MARGIN)
+        return _between(pos, index, alike, anchors)
     return False
+
+
+def _between(pos: dict, index: int, alike: list[int], anchors: list[int]) -> bool:
+    """Whether object ``index`` is the one of ``alike`` between the two anchors: within the middle of
+    the segment joining them, nearest its line (under 4 cm), the next one ``MARGIN`` farther off it."""
+    a, b = pos[anchors[0]], pos[anchors[1]]
+    ab = b - a
+    best = []
+    for i in alike:
+        rel = pos[i] - a
+        t = rel @ ab / (ab @ ab)
+        off = abs(rel[0] * ab[1] - rel[1] * ab[0]) / np.linalg.norm(ab)
+        if 0.15 < t < 0.85:
+            best.append((off, i))
+    best.sort()
+    return bool(best) and best[0][1] == index and best[0][0] < 0.04 and (len(best) == 1 or best[1][0] - best[0][0] >= MARGIN)
 
 
 def build(env: TabletopEnv, skill: str, descriptions: tuple[str, ...], references: tuple, seed: int,
           alike: int | None = None) -> tuple[int, dict, dict]:
     """(episode seed, reset options, first observation) of a scene where every reference means its
     instruction object (see the module docstring); the env is left reset to it. RuntimeError when no
-    layout of ``MAX_TRIES`` fits; ValueError for "the other X" (not built yet)."""
+    layout of ``MAX_TRIES`` fits; ValueError for "the other X" (not built yet).
+
+    A drawn layout seldom puts object 0 between two anchors, so where the target's reference is
+    "between" and the drawn layout does not fit, the layout is tried once more with object 0 (and
+    the anchors, what is in the way and what the draw left out, where need be) placed anew
+    (:func:`_between_layout`; the reset option ``object_xy``, in the options returned)."""
     if any(r is not None and r.kind == "other" for r in references):
         raise ValueError("scenes for 'the other X' are not built yet: say which one another way ('the X on the right')")
     catalog = env.catalog
+    between = bool(references) and references[0] is not None and references[0].kind == "between"
     for t in range(MAX_TRIES):
         s = seed if t == 0 else (seed * 7919 + t * 104_729) % (2**31)
         rng = np.random.default_rng(s + 17)
@@ -127,19 +146,144 @@ def build(env: TabletopEnv, skill: str, descriptions: tuple[str, ...], reference
             obs, _ = env.reset(seed=s, options=dict(options))
         except RuntimeError:  # these objects do not fit on the table in this layout
             continue
-        specs = [o.spec.id for o in env.episode.objects]
-        ok = True
-        for k, (desc, ref) in enumerate(zip(descriptions, references)):
-            if ref is None:
-                continue
-            like = {o.id for o in matching(catalog, desc)}
-            alike_idx = [i for i, sp in enumerate(specs) if sp in like]
-            anchor_idx = [next((i for i, sp in enumerate(specs) if sp in {o.id for o in matching(catalog, a)}), -1) for a in ref.anchors]
-            ok = ok and -1 not in anchor_idx and truth(env, k, ref, alike_idx, anchor_idx)
-        if ok:
+        if _fits(env, descriptions, references):
+            return s, options, obs
+        if not between:
+            continue
+        xys = _between_layout(env, options, descriptions, references, s)
+        if xys is None:
+            continue
+        options = options | {"object_xy": xys}
+        try:
+            obs, _ = env.reset(seed=s, options=dict(options))
+        except RuntimeError:  # these places do not fit the layout reset ended with
+            continue
+        if _fits(env, descriptions, references) and _anchors_seen(env, descriptions[0], references[0]):
             return s, options, obs
     raise RuntimeError(f"no layout in {MAX_TRIES} tries where {', '.join(r.say(d) for d, r in zip(descriptions, references) if r)} "
                        "is clear")
+
+
+def _roles(env: TabletopEnv, description: str, reference) -> tuple[list[int], list[int]]:
+    """(indices of the scene's objects matching ``description``, index of each anchor's first match or -1)."""
+    return _roles_among([o.spec.id for o in env.episode.objects], env.catalog, description, reference)
+
+
+def _roles_among(specs: list[str], catalog: Catalog, description: str, reference) -> tuple[list[int], list[int]]:
+    """:func:`_roles` among the objects ``specs`` (ids)."""
+    like = {o.id for o in matching(catalog, description)}
+    alike_idx = [i for i, sp in enumerate(specs) if sp in like]
+    anchor_like = [{o.id for o in matching(catalog, a)} for a in reference.anchors]
+    anchor_idx = [next((i for i, sp in enumerate(specs) if sp in ids), -1) for ids in anchor_like]
+    return alike_idx, anchor_idx
+
+
+def _anchors_seen(env: TabletopEnv, description: str, reference) -> bool:
+    """Whether the first frame shows each anchor as a reset shows the instruction's objects (moved
+    anchors may stand at the workspace's edge)."""
+    from openmoo.sim.env import MIN_VISIBLE_PX
+
+    seg = env.render_seg()
+    return all((seg == a).sum() >= MIN_VISIBLE_PX for a in _roles(env, description, reference)[1])
+
+
+def _fits(env: TabletopEnv, descriptions: tuple[str, ...], references: tuple) -> bool:
+    """Whether every reference means its instruction object in the env's scene."""
+    for k, (desc, ref) in enumerate(zip(descriptions, references)):
+        if ref is None:
+            continue
+        alike_idx, anchor_idx = _roles(env, desc, ref)
+        if -1 in anchor_idx or not truth(env, k, ref, alike_idx, anchor_idx):
+            return False
+    return True
+
+
+def _between_layout(env: TabletopEnv, options: dict, descriptions: tuple[str, ...], references: tuple,
+                    seed: int) -> list | None:
+    """Reset option ``object_xy`` for the env's drawn layout of ``options`` where its target's
+    "between" reference means object 0, or None (another kind; nothing fits). Object 0 goes on the
+    anchors' segment with room on both sides, the anchors where they were drawn or, failing that, at a
+    pair of places drawn far enough apart to hold it; every other object keeps its drawn place unless
+    that is in the way (or another alike object would be as near the line), then it is drawn anew,
+    as is each object the draw found no room for. The layout's own rules
+    (:func:`openmoo.sim.layout.move_objects`) have the last word."""
+    from openmoo.sim.layout import GAP, UNTURNED, as_asked, footprint, move_objects
+    from openmoo.sim.scene import WORKSPACE_HI, WORKSPACE_LO, PlacedObject
+    from openmoo.sim.skills import get_skill
+
+    ref = references[0] if references else None
+    if ref is None or ref.kind != "between":
+        return None
+    ids = [*options["objects"], *options["distractors"]]
+    alike, anchors = _roles_among(ids, env.catalog, descriptions[0], ref)
+    if -1 in anchors or 0 in anchors or anchors[0] == anchors[1] or 0 not in alike or len(alike) < 2:
+        return None
+    specs, skill = [env.catalog.get(i) for i in ids], get_skill(env.episode.skill)
+    drawn_objs = as_asked(specs, env.episode.objects)
+    objs = [PlacedObject(sp, np.zeros(3), UNTURNED) if o is None else o  # those not drawn stand as move_objects puts them
+            for o, sp in zip(drawn_objs, specs)]
+    drawn = [None if o is None else np.round(o.pos[:2], 4) for o in drawn_objs]
+    feet = [footprint(o) for o in objs]
+    offset = [c - o.pos[:2] for o, (c, _r) in zip(objs, feet)]  # body origin to footprint centre
+    radius = [r for _c, r in feet]
+    inset = [r * 0.6 if k < len(skill.roles) else 0.0 for k, r in enumerate(radius)]  # as move_objects keeps them
+    lo = [np.maximum(WORKSPACE_LO[:2] + e - d, WORKSPACE_LO[:2]) for e, d in zip(inset, offset)]  # body origins and footprints
+    hi = [np.minimum(WORKSPACE_HI[:2] - e - d, WORKSPACE_HI[:2]) for e, d in zip(inset, offset)]  # on the workspace
+    rng = np.random.default_rng(seed + 29)
+    a, b = anchors
+
+    def fits(k: int, xy: np.ndarray | None, plan: dict) -> bool:
+        if xy is None or np.any(xy < lo[k]) or np.any(xy > hi[k]):
+            return False
+        c = xy + offset[k]
+        if any(np.linalg.norm(c - (p + offset[j])) < radius[k] + radius[j] + GAP for j, p in plan.items()):
+            return False
+        return k not in alike or 0 not in plan or _between(plan | {k: xy}, 0, [0, k], anchors)
+
+    def draw(k: int, plan: dict) -> np.ndarray | None:
+        for _ in range(DRAWS):
+            xy = np.round(rng.uniform(lo[k], hi[k]), 4)
+            if fits(k, xy, plan):
+                return xy
+        return None
+
+    at_a, at_b = rng.uniform(lo[a], hi[a], (PAIR_DRAWS, 2)), rng.uniform(lo[b], hi[b], (PAIR_DRAWS, 2))
+    gap = np.linalg.norm(at_a + offset[a] - at_b - offset[b], axis=1)
+    far = gap >= radius[a] + radius[b] + 2 * radius[0] + 2 * GAP  # room for object 0 between them
+    pairs = [(np.round(x, 4), np.round(y, 4)) for x, y in zip(at_a[far], at_b[far])][:LAYOUT_TRIES]
+    if drawn[a] is not None and drawn[b] is not None:
+        pairs.insert(0, (drawn[a], drawn[b]))
+    for pa, pb in pairs:
+        plan = {a: pa}
+        if not fits(b, pb, plan):
+            continue
+        plan[b] = pb
+        d = float(np.linalg.norm(pb + offset[b] - pa - offset[a]))
+        t_lo, t_hi = max(0.25, (radius[a] + radius[0] + GAP) / d), min(0.75, 1 - (radius[b] + radius[0] + GAP) / d)
+        if t_lo > t_hi:
+            continue
+        xy = np.round(pa + rng.uniform(t_lo, t_hi) * (pb - pa), 4)
+        if not fits(0, xy, plan):
+            continue
+        plan[0] = xy
+        for k in range(1, len(objs)):
+            if k not in plan:
+                xy = drawn[k] if fits(k, drawn[k], plan) else draw(k, plan)
+                if xy is None:
+                    break
+                plan[k] = xy
+        else:
+            if not _between(plan, 0, alike, anchors):
+                continue
+            xys = [None if drawn[k] is not None and np.array_equal(plan[k], drawn[k]) else [float(v) for v in plan[k]]
+                   for k in range(len(objs))]
+            try:
+                move_objects(skill, [sp if o is None else o for o, sp in zip(drawn_objs, specs)],
+                             [None if v is None else np.array(v) for v in xys])
+            except RuntimeError:  # the pair distance or the push lane
+                continue
+            return xys
+    return None
 
 
 # ------------------------------------------------------------------------------ the bench

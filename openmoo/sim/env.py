@@ -35,7 +35,7 @@ from openmoo.catalog import SPLITS, Catalog, check_choice, load_catalog
 from openmoo.instruction import Instruction
 from openmoo.instruction import make as make_instruction
 from openmoo.sim.geometry import quat_mul, rotvec_to_quat, slerp
-from openmoo.sim.layout import choose_objects, place_objects
+from openmoo.sim.layout import as_asked, check_object_xy, choose_objects, move_objects, place_objects
 from openmoo.sim.render import Decorate, FrameRenderer
 from openmoo.sim.scene import FINGER_OPEN, TIMESTEP, PlacedObject, build_mjcf
 from openmoo.sim.skills import Start, get_skill
@@ -115,7 +115,12 @@ class TabletopEnv(gym.Env):
     # ------------------------------------------------------------------ episode set-up
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         """options: skill, split, objects (names or ids for the instruction's roles, in order),
-        distractors (names or ids), n_distractors."""
+        distractors (names or ids), n_distractors, object_xy (with distractors: per object asked
+        for, the instruction's then the distractors, None or the (x, y) in metres where its body
+        origin starts instead of its drawn place, orientation kept; a distractor the draw found no
+        room for stands there, unturned, instead of being left out; RuntimeError where they do not
+        fit the drawn layout). The option draws no random numbers: without it a seed gives the same
+        scene as ever."""
         super().reset(seed=seed)
         options = dict(options or {})
         skill = get_skill(options.pop("skill", self.skill))
@@ -123,11 +128,20 @@ class TabletopEnv(gym.Env):
         check_choice("split", split, SPLITS)
         seed = int(self.np_random.integers(2**31)) if seed is None else int(seed)
         rng = np.random.default_rng(seed)
+        object_xy = options.pop("object_xy", None)
+        if object_xy is not None:
+            if options.get("distractors") is None:
+                raise ValueError("object_xy gives places to the objects asked for: give the distractors option too")
+            object_xy = check_object_xy(object_xy)
         role_objs, candidates, n = choose_objects(self.catalog, skill, split, self.variant, rng, self.distractors, options)
         if options:
-            raise ValueError(f"unknown reset options {sorted(options)}; valid: skill, split, objects, distractors, n_distractors")
+            raise ValueError(f"unknown reset options {sorted(options)}; valid: skill, split, objects, distractors, "
+                             "n_distractors, object_xy")
         for _ in range(MAX_LAYOUTS):  # the instruction's objects must be visible in the first frame
             placed = place_objects(skill, role_objs, candidates, n, rng)
+            if object_xy is not None:
+                drawn = as_asked(role_objs + candidates, placed)
+                placed = move_objects(skill, [s if d is None else d for d, s in zip(drawn, role_objs + candidates)], object_xy)
             self._build(placed)
             seg = self.render_seg()
             if all((seg == i).sum() >= MIN_VISIBLE_PX for i in range(len(role_objs))):

@@ -14,6 +14,7 @@ from openmoo.sim.variants import Variant
 ROBOT_BASE_XY = np.array([0.0, -0.5])  # the arm reaches in from the camera side
 MIN_PAIR_DIST = 0.22  # move near / place into: X and Y start at least this far apart
 GAP = 0.015  # free space between footprints
+UNTURNED = np.array([1.0, 0.0, 0.0, 0.0])  # how a distractor that object_xy places past the draw stands
 
 
 def push_direction(xy: np.ndarray) -> np.ndarray:
@@ -128,3 +129,90 @@ def _in_push_lane(target_xy: np.ndarray, xy: np.ndarray, radius: float) -> bool:
     rel = xy - target_xy
     along, lateral = float(rel @ d), abs(float(rel[0] * d[1] - rel[1] * d[0]))
     return -0.08 < along < 0.28 and lateral < 0.1 + radius
+
+
+def footprint(obj: PlacedObject) -> tuple[np.ndarray, float]:
+    """A placed object's footprint on the table: its centre (xy) and radius, as place_objects keeps
+    footprints apart."""
+    _z, offset, radius = _rest(obj.spec, obj.quat)
+    return obj.pos[:2] + offset, radius
+
+
+def check_object_xy(value) -> list[np.ndarray | None]:
+    """The reset option ``object_xy`` read: a list with, per object, None or two finite numbers (x, y,
+    metres) on the workspace; ValueError otherwise."""
+    if isinstance(value, (str, bytes, dict)) or not hasattr(value, "__len__"):
+        raise ValueError(f"object_xy must be a list with None or (x, y) per object, got {value!r}")
+    lo, hi = WORKSPACE_LO[:2], WORKSPACE_HI[:2]
+    out = []
+    for k, v in enumerate(value):
+        if v is None:
+            out.append(None)
+            continue
+        try:
+            xy = np.asarray(v, dtype=float)
+        except (TypeError, ValueError):
+            raise ValueError(f"object_xy[{k}] must be None or two numbers (x, y) in metres, got {v!r}") from None
+        if xy.shape != (2,) or not np.all(np.isfinite(xy)):
+            raise ValueError(f"object_xy[{k}] must be None or two finite numbers (x, y) in metres, got {v!r}")
+        if np.any(xy < lo) or np.any(xy > hi):
+            raise ValueError(f"object_xy[{k}] {xy.tolist()} is off the workspace: x in [{lo[0]}, {hi[0]}], "
+                             f"y in [{lo[1]}, {hi[1]}]")
+        out.append(xy)
+    return out
+
+
+def as_asked(asked: list[ObjectSpec], placed: list[PlacedObject]) -> list[PlacedObject | None]:
+    """Each object asked for (the instruction's, then the distractors, in order) as the draw placed
+    it, None where the draw found it no room: place_objects keeps a subsequence of them, in order, so
+    each one placed is the first match left (copies of one object are alike)."""
+    out, j = [], 0
+    for spec in asked:
+        if j < len(placed) and placed[j].spec.id == spec.id:
+            out.append(placed[j])
+            j += 1
+        else:
+            out.append(None)
+    return out
+
+
+def move_objects(skill: Skill, objects: list[PlacedObject | ObjectSpec], xys: list) -> list[PlacedObject]:
+    """The objects asked for, each drawn one (a PlacedObject) with its body origin at ``xys[k]`` where
+    that is not None (height and orientation kept), each the draw found no room for (its ObjectSpec)
+    standing unturned at ``xys[k]``, or left out where that is None; held to the rules place_objects
+    draws by (footprints clear of each other, the pair distance, the knock-over push lane, the
+    instruction's objects' footprints on the workspace), except that a distractor put somewhere,
+    which the robot need not reach, may overhang the workspace's edge (its footprint centre on it).
+    A scene can so put objects where a spatial word needs them, farther apart than a draw would, while
+    the rest keep their drawn poses. ValueError for more places than objects; RuntimeError where they
+    do not fit."""
+    if len(xys) > len(objects):
+        raise ValueError(f"object_xy gives {len(xys)} places for the {len(objects)} objects asked for")
+    xys = list(xys) + [None] * (len(objects) - len(xys))
+    out, moved = [], []
+    for o, xy in zip(objects, xys):
+        if isinstance(o, PlacedObject):
+            out.append(o if xy is None else PlacedObject(o.spec, np.array([xy[0], xy[1], o.pos[2]]), o.quat))
+        elif xy is not None:
+            z = _rest(o, UNTURNED)[0]
+            out.append(PlacedObject(o, np.array([xy[0], xy[1], z + 0.002]), UNTURNED.copy()))
+        else:
+            continue
+        moved.append(xy is not None)
+    fp = [footprint(o) for o in out]
+    for k, (c, r) in enumerate(fp):
+        inset = r * 0.6 if k < len(skill.roles) else 0.0
+        if moved[k] and (np.any(c < WORKSPACE_LO[:2] + inset) or np.any(c > WORKSPACE_HI[:2] - inset)):
+            raise RuntimeError(f"{out[k].spec.name} at {np.round(out[k].pos[:2], 4).tolist()} reaches past the workspace")
+    for i in range(len(out)):
+        for j in range(i + 1, len(out)):
+            if not (moved[i] or moved[j]):
+                continue
+            (ci, ri), (cj, rj) = fp[i], fp[j]
+            if np.linalg.norm(ci - cj) < ri + rj + GAP:
+                raise RuntimeError(f"{out[i].spec.name} and {out[j].spec.name} overlap")
+            if i == 0 and j == 1 and len(skill.roles) == 2 and np.linalg.norm(ci - cj) < MIN_PAIR_DIST:
+                raise RuntimeError(f"{out[0].spec.name} and {out[1].spec.name} are within {MIN_PAIR_DIST} m")
+            if i == 0 and skill.name == "knock_over" and _in_push_lane(ci, cj, rj):
+                raise RuntimeError(f"{out[j].spec.name} is in the push lane of {out[0].spec.name}")
+    return out
