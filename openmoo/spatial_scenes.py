@@ -207,7 +207,7 @@ def _between_layout(env: TabletopEnv, options: dict, descriptions: tuple[str, ..
     that is in the way (or another alike object would be as near the line), then it is drawn anew,
     as is each object the draw found no room for. The layout's own rules
     (:func:`openmoo.sim.layout.move_objects`) have the last word."""
-    from openmoo.sim.layout import GAP, UNTURNED, as_asked, footprint, move_objects
+    from openmoo.sim.layout import GAP, UNTURNED, as_asked, drawn_or_asked, footprint, move_objects
     from openmoo.sim.scene import WORKSPACE_HI, WORKSPACE_LO, PlacedObject
     from openmoo.sim.skills import get_skill
 
@@ -278,8 +278,7 @@ def _between_layout(env: TabletopEnv, options: dict, descriptions: tuple[str, ..
             xys = [None if drawn[k] is not None and np.array_equal(plan[k], drawn[k]) else [float(v) for v in plan[k]]
                    for k in range(len(objs))]
             try:
-                move_objects(skill, [sp if o is None else o for o, sp in zip(drawn_objs, specs)],
-                             [None if v is None else np.array(v) for v in xys])
+                move_objects(skill, drawn_or_asked(specs, env.episode.objects), [None if v is None else np.array(v) for v in xys])
             except RuntimeError:  # the pair distance or the push lane
                 continue
             return xys

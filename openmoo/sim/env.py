@@ -35,7 +35,7 @@ from openmoo.catalog import SPLITS, Catalog, check_choice, load_catalog
 from openmoo.instruction import Instruction
 from openmoo.instruction import make as make_instruction
 from openmoo.sim.geometry import quat_mul, rotvec_to_quat, slerp
-from openmoo.sim.layout import as_asked, check_object_xy, choose_objects, move_objects, place_objects
+from openmoo.sim.layout import check_object_xy, choose_objects, drawn_or_asked, move_objects, place_objects
 from openmoo.sim.render import Decorate, FrameRenderer
 from openmoo.sim.scene import FINGER_OPEN, TIMESTEP, PlacedObject, build_mjcf
 from openmoo.sim.skills import Start, get_skill
@@ -140,8 +140,7 @@ class TabletopEnv(gym.Env):
         for _ in range(MAX_LAYOUTS):  # the instruction's objects must be visible in the first frame
             placed = place_objects(skill, role_objs, candidates, n, rng)
             if object_xy is not None:
-                drawn = as_asked(role_objs + candidates, placed)
-                placed = move_objects(skill, [s if d is None else d for d, s in zip(drawn, role_objs + candidates)], object_xy)
+                placed = move_objects(skill, drawn_or_asked(role_objs + candidates, placed), object_xy)
             self._build(placed)
             seg = self.render_seg()
             if all((seg == i).sum() >= MIN_VISIBLE_PX for i in range(len(role_objs))):

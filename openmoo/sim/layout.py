@@ -176,6 +176,12 @@ def as_asked(asked: list[ObjectSpec], placed: list[PlacedObject]) -> list[Placed
     return out
 
 
+def drawn_or_asked(asked: list[ObjectSpec], placed: list[PlacedObject]) -> list[PlacedObject | ObjectSpec]:
+    """:func:`as_asked` with each object the draw found no room for given as its ObjectSpec: what
+    :func:`move_objects` takes."""
+    return [spec if o is None else o for o, spec in zip(as_asked(asked, placed), asked)]
+
+
 def move_objects(skill: Skill, objects: list[PlacedObject | ObjectSpec], xys: list) -> list[PlacedObject]:
     """The objects asked for, each drawn one (a PlacedObject) with its body origin at ``xys[k]`` where
     that is not None (height and orientation kept), each the draw found no room for (its ObjectSpec)
