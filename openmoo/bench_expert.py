@@ -71,8 +71,9 @@ def bench_expert(episodes: int, workers: int, skills: list[str], splits: list[st
                  noise: float = 0.0, noise_near: float = 0.0) -> dict:
     """``noise`` / ``noise_near``: the expert's execution noise away from / near objects
     (:class:`openmoo.sim.expert.Expert`), to measure how much of it the expert still succeeds with."""
-    if not (noise >= 0 and noise_near >= 0):
-        raise ValueError(f"--noise and --noise-near are standard deviations in metres, >= 0; got {noise}, {noise_near}")
+    from openmoo.sim.expert import Expert
+
+    Expert(noise=noise, noise_near=noise_near)  # a negative one fails here, before the speed runs and the workers
     speed = {
         "steps_per_s_rgb_seg": step_speed(speed_steps, segmentation=True),
         "steps_per_s_rgb": step_speed(speed_steps, segmentation=False),

@@ -104,9 +104,17 @@ def _serve(args) -> int:
     return serve(host=args.host, port=args.port, workdir=args.workdir)
 
 
+def _check_noise(args) -> None:
+    """--noise / --noise-near (moo collect, moo bench-expert), before any worker starts."""
+    for flag, v in (("--noise", args.noise), ("--noise-near", args.noise_near)):
+        if not v >= 0:
+            raise ValueError(f"{flag} is a standard deviation in metres, >= 0; got {v}")
+
+
 def _bench_expert(args) -> int:
     from openmoo.bench_expert import bench_expert, format_report
 
+    _check_noise(args)
     skills = args.skills.split(",")
     splits = args.splits.split(",")
     rep = bench_expert(args.episodes, args.workers, skills, splits, speed_steps=args.speed_steps, noise=args.noise,
@@ -118,9 +126,7 @@ def _bench_expert(args) -> int:
 def _collect(args) -> int:
     from openmoo.data import collect, make_plan
 
-    for flag, v in (("--noise", args.noise), ("--noise-near", args.noise_near)):
-        if not v >= 0:
-            raise ValueError(f"{flag} is a standard deviation in metres, >= 0; got {v}")
+    _check_noise(args)
     plan = make_plan(args.skills.split(",") if args.skills else None, args.split, args.mix, seed=args.seed, noise=args.noise,
                      noise_near=args.noise_near, keep_failures=args.keep_failures, image_size=args.image_size, variant=args.variant)
     command = "moo " + " ".join(sys.argv[1:]) if sys.argv[0].endswith("moo") else ""
