@@ -25,15 +25,15 @@ def _worker_init() -> None:
     os.environ.setdefault("LP_NUM_THREADS", "1")  # llvmpipe: one render thread per worker
 
 
-def _episode(task: tuple[str, str, int, float, float]) -> dict:
+def _episode(task: tuple[str, str, int, float, float, float]) -> dict:
     from openmoo.episode import ExpertAgent, run_episode
     from openmoo.sim.env import TabletopEnv
 
-    skill, split, seed, noise, noise_near = task
+    skill, split, seed, noise, noise_near, slope = task
     key = (skill, split)
     if key not in _ENVS:
         _ENVS[key] = TabletopEnv(skill=skill, split=split, segmentation=False)
-    r = run_episode(_ENVS[key], ExpertAgent(noise=noise, seed=seed, noise_near=noise_near), seed)
+    r = run_episode(_ENVS[key], ExpertAgent(noise=noise, seed=seed, noise_near=noise_near, descent_slope=slope), seed)
     return {"skill": skill, "split": split, "seed": seed, "success": r.success, "reason": r.reason, "target": r.targets[0],
             "steps": r.steps, "failure": r.failure}
 
@@ -68,17 +68,18 @@ def step_speed(steps: int = 300, segmentation: bool = True, seed: int = 0) -> fl
 
 
 def bench_expert(episodes: int, workers: int, skills: list[str], splits: list[str], speed_steps: int = 300,
-                 noise: float = 0.0, noise_near: float = 0.0) -> dict:
-    """``noise`` / ``noise_near``: the expert's execution noise away from / near objects
-    (:class:`openmoo.sim.expert.Expert`), to measure how much of it the expert still succeeds with."""
+                 noise: float = 0.0, noise_near: float = 0.0, descent_slope: float = 3.0) -> dict:
+    """``noise`` / ``noise_near``: the expert's execution noise away from / near objects, and
+    ``descent_slope`` its approach (:class:`openmoo.sim.expert.Expert`), to measure how the expert
+    does with them."""
     from openmoo.sim.expert import Expert
 
-    Expert(noise=noise, noise_near=noise_near)  # a negative one fails here, before the speed runs and the workers
+    Expert(noise=noise, noise_near=noise_near, descent_slope=descent_slope)  # a bad value fails here, before the speed runs and the workers
     speed = {
         "steps_per_s_rgb_seg": step_speed(speed_steps, segmentation=True),
         "steps_per_s_rgb": step_speed(speed_steps, segmentation=False),
     }
-    tasks = [(sk, sp, BENCH_SEED + i, noise, noise_near) for sk in skills for sp in splits for i in range(episodes)]
+    tasks = [(sk, sp, BENCH_SEED + i, noise, noise_near, descent_slope) for sk in skills for sp in splits for i in range(episodes)]
     results = []
     t0 = time.perf_counter()
     bar = tqdm(total=len(tasks), desc="expert episodes", unit="ep")
@@ -112,6 +113,7 @@ def bench_expert(episodes: int, workers: int, skills: list[str], splits: list[st
         "failures": dict(failures),
         "cpu_count": os.cpu_count(),
         "noise": {"far": noise, "near": noise_near},
+        "descent_slope": descent_slope,
     }
 
 
@@ -122,6 +124,8 @@ def format_report(rep: dict, skills: list[str], splits: list[str]) -> str:
         f"expert episodes/hour with {s['workers']} worker(s): {s['episodes_per_hour']:.0f}",
         *([f"execution noise per step: {rep['noise']['far']} m away from objects, {rep['noise']['near']} m near them"]
           if any(rep.get("noise", {}).values()) else []),
+        *([f"descent slope: {rep['descent_slope']} m of height per m of horizontal error"]
+          if rep.get("descent_slope", 3.0) != 3.0 else []),
         "",
         "| skill | " + " | ".join(splits) + " |",
         "|---|" + "---|" * len(splits),

@@ -105,10 +105,12 @@ def _serve(args) -> int:
 
 
 def _check_noise(args) -> None:
-    """--noise / --noise-near (moo collect, moo bench-expert), before any worker starts."""
+    """--noise / --noise-near / --descent-slope (moo collect, moo bench-expert), before any worker starts."""
     for flag, v in (("--noise", args.noise), ("--noise-near", args.noise_near)):
         if not v >= 0:
             raise ValueError(f"{flag} is a standard deviation in metres, >= 0; got {v}")
+    if not 0.5 <= args.descent_slope <= 10:
+        raise ValueError(f"--descent-slope is metres of height per metre of horizontal error, in [0.5, 10]; got {args.descent_slope}")
 
 
 def _bench_expert(args) -> int:
@@ -118,7 +120,7 @@ def _bench_expert(args) -> int:
     skills = args.skills.split(",")
     splits = args.splits.split(",")
     rep = bench_expert(args.episodes, args.workers, skills, splits, speed_steps=args.speed_steps, noise=args.noise,
-                       noise_near=args.noise_near)
+                       noise_near=args.noise_near, descent_slope=args.descent_slope)
     print(json.dumps(rep, indent=1) if args.json else format_report(rep, skills, splits))
     return 0
 
@@ -128,7 +130,7 @@ def _collect(args) -> int:
 
     _check_noise(args)
     plan = make_plan(args.skills.split(",") if args.skills else None, args.split, args.mix, seed=args.seed, noise=args.noise,
-                     noise_near=args.noise_near, keep_failures=args.keep_failures, image_size=args.image_size, variant=args.variant)
+                     noise_near=args.noise_near, descent_slope=args.descent_slope, keep_failures=args.keep_failures, image_size=args.image_size, variant=args.variant)
     command = "moo " + " ".join(sys.argv[1:]) if sys.argv[0].endswith("moo") else ""
     st = collect(args.out, plan, args.episodes, workers=args.workers, command=command, ray=args.ray)
     print(f"{args.out}: {st['episodes']} new episodes ({st['skipped']} slots skipped after {plan.max_attempts} failed attempts) "
@@ -457,6 +459,8 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--speed-steps", type=int, default=300)
     b.add_argument("--noise", type=float, default=0.0, metavar="M", help="execution noise per step away from objects (m)")
     b.add_argument("--noise-near", type=float, default=0.0, metavar="M", help="execution noise per step near objects and in contact (m)")
+    b.add_argument("--descent-slope", type=float, default=3.0, metavar="S",
+                   help="the expert's height above its goal per metre of horizontal error left")
     b.add_argument("--json", action="store_true")
     b.set_defaults(fn=_bench_expert)
 
@@ -475,6 +479,9 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--noise-near", type=float, default=0.0, metavar="M",
                    help="the same noise near objects and in contact (DART-style recovery data; the expert still succeeds "
                         "with 0.003, about half its picks fail with 0.005)")
+    c.add_argument("--descent-slope", type=float, default=3.0, metavar="S",
+                   help="the expert's height above its goal per metre of horizontal error left, while approaching an "
+                        "object and carrying one (a policy's height label near an object is this times its horizontal error)")
     c.add_argument("--keep-failures", action="store_true", help="also keep failed attempts, under DIR/failures")
     c.add_argument("--image-size", type=int, default=128)
     c.add_argument("--variant", default="default")

@@ -78,10 +78,11 @@ class ExpertAgent:
     name = "expert"
     image_size = 128
 
-    def __init__(self, noise: float = 0.0, seed: int | None = None, noise_near: float = 0.0):
-        from openmoo.sim.expert import Expert
+    def __init__(self, noise: float = 0.0, seed: int | None = None, noise_near: float = 0.0, descent_slope: float | None = None):
+        from openmoo.sim.expert import DESCENT_SLOPE, Expert
 
-        self.expert = Expert(noise=noise, seed=seed, noise_near=noise_near)
+        self.expert = Expert(noise=noise, seed=seed, noise_near=noise_near,
+                             descent_slope=DESCENT_SLOPE if descent_slope is None else descent_slope)
 
     @property
     def noise(self) -> float:
@@ -90,6 +91,10 @@ class ExpertAgent:
     @property
     def noise_near(self) -> float:
         return self.expert.noise_near
+
+    @property
+    def descent_slope(self) -> float:
+        return self.expert.descent_slope
 
     def begin(self, env: TabletopEnv, obs: dict) -> Grounding:
         return Grounding(list(env.episode.instruction.objects))
@@ -364,15 +369,19 @@ class RelabelledAgent:
 
     noise = 0.0
 
-    def __init__(self, agent: Agent, beta: float = 0.0, seed: int | None = None):
-        from openmoo.sim.expert import Expert
+    def __init__(self, agent: Agent, beta: float = 0.0, seed: int | None = None, descent_slope: float | None = None):
+        from openmoo.sim.expert import DESCENT_SLOPE, Expert
 
         if not 0.0 <= beta <= 1.0:
             raise ValueError(f"beta (the expert's share of executed steps) must be in [0, 1], got {beta}")
         self.agent, self.beta = agent, beta
-        self.expert = Expert()
+        self.expert = Expert(descent_slope=DESCENT_SLOPE if descent_slope is None else descent_slope)
         self.rng = np.random.default_rng(seed)
         self.name, self.image_size = f"{agent.name} (expert labels)", agent.image_size
+
+    @property
+    def descent_slope(self) -> float:
+        return self.expert.descent_slope
 
     def begin(self, env: TabletopEnv, obs: dict) -> Grounding:
         return self.agent.begin(env, obs)

@@ -57,6 +57,10 @@ def test_bench_expert_with_noise_says_so_and_refuses_a_negative_one(capsys):
     assert "0.01 m away from objects, 0.003 m near them" in capsys.readouterr().out
     assert main(args + ["--noise-near", "-0.1"]) == 2
     assert "--noise-near" in capsys.readouterr().err
+    assert main(args + ["--descent-slope", "1.5"]) == 0
+    assert "descent slope: 1.5" in capsys.readouterr().out
+    assert main(args + ["--descent-slope", "0"]) == 2
+    assert "--descent-slope" in capsys.readouterr().err
 
 
 def test_detect_draws_boxes(tmp_path, capsys):

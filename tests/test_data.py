@@ -164,3 +164,16 @@ def test_near_noise_is_part_of_the_plan_and_the_meta(tmp_path):
     assert Dataset(root).episode(0).meta["noise_near"] == 0.003
     with pytest.raises(DatasetError, match="different plan"):
         collect(root, make_plan(["pick"], "train", None, seed=1, noise=0.01, noise_near=0.002), 1, progress=False)
+
+
+def test_descent_slope_is_part_of_the_plan_and_the_meta(tmp_path):
+    """The default slope keeps the header as it was; another is recorded in the header and each
+    episode, and resuming with a third is refused."""
+    assert "descent_slope" not in make_plan(["pick"], "train", None, seed=1).comparable()
+    root = tmp_path / "shallow"
+    plan = make_plan(["pick"], "train", None, seed=1, descent_slope=1.5)
+    collect(root, plan, 1, progress=False)
+    assert json.loads((root / "dataset.json").read_text())["plan"]["descent_slope"] == 1.5
+    assert Dataset(root).episode(0).meta["descent_slope"] == 1.5
+    with pytest.raises(DatasetError, match="different plan"):
+        collect(root, make_plan(["pick"], "train", None, seed=1, descent_slope=2.0), 1, progress=False)

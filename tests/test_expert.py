@@ -68,3 +68,29 @@ def test_near_noise_perturbs_the_steps_far_noise_leaves_clean_and_the_expert_sti
 def test_negative_noise_is_refused():
     with pytest.raises(ValueError, match="noise_near"):
         Expert(noise_near=-0.001)
+
+
+def test_descent_slope_sets_the_height_label_and_the_expert_still_succeeds():
+    """With a shallower descent the expert's label near an object asks for less height per
+    millimetre of horizontal error; the default is the module's slope, and an episode run with
+    the shallow slope still succeeds (and leaves the next default-slope call unchanged)."""
+    from openmoo.sim.expert import DESCENT_SLOPE
+
+    env = TabletopEnv(skill="pick", segmentation=False)
+    env.reset(seed=5)
+    steep, shallow = Expert(), Expert(descent_slope=1.5)
+    assert steep.descent_slope == DESCENT_SLOPE == 3.0
+    first = steep.act(env).action.copy()
+    lower = 0
+    while True:
+        s, d = shallow.act(env), steep.act(env)
+        lower += int(s.action[2] < d.action[2] - 1e-4)
+        _, _, term, trunc, info = env.step({"action": s.action, "terminate": int(s.terminate)})
+        if term or trunc:
+            break
+    assert info["success"], info["reason"]
+    assert lower >= 3  # it goes down sooner on several steps
+    env.reset(seed=5)
+    np.testing.assert_array_equal(Expert().act(env).action, first)  # nothing left behind by the shallow expert
+    with pytest.raises(ValueError, match="descent_slope"):
+        Expert(descent_slope=0.0)

@@ -50,6 +50,7 @@ class Plan:
     seed: int = 0
     noise: float = 0.0
     noise_near: float = 0.0  # the expert's noise near objects and in contact (DART-style); 0: none there
+    descent_slope: float = 3.0  # the expert's height above its goal per metre of horizontal error (Expert)
     keep_failures: bool = False
     max_attempts: int = 5
     image_size: int = 128
@@ -77,6 +78,8 @@ class Plan:
                 d.pop(k)
         if not self.noise_near:  # ... and as it did before near-object noise existed
             d.pop("noise_near")
+        if self.descent_slope == 3.0:  # ... and before the expert's descent slope was a choice
+            d.pop("descent_slope")
         return d
 
 
@@ -189,6 +192,7 @@ def record_episode(env, agent, seed: int, options: dict | None = None) -> Episod
         "truncated": r.truncated,
         "noise": getattr(agent, "noise", 0.0),
         **({"noise_near": agent.noise_near} if getattr(agent, "noise_near", 0.0) else {}),
+        **({"descent_slope": agent.descent_slope} if getattr(agent, "descent_slope", 3.0) != 3.0 else {}),
         "variant": env.variant.name,
         "detections": None,  # filled in beside the episode by the detector (detections/<name>/)
     }
@@ -220,7 +224,8 @@ def _run_slot(job: tuple[str, dict, int], files: list) -> dict:
     attempts = 0
     for attempt in range(plan.max_attempts):
         seed = plan.episode_seed(k, attempt)
-        rec = record_episode(env, ExpertAgent(noise=plan.noise, seed=seed, noise_near=plan.noise_near), seed)
+        rec = record_episode(env, ExpertAgent(noise=plan.noise, seed=seed, noise_near=plan.noise_near,
+                                                descent_slope=plan.descent_slope), seed)
         attempts += 1
         if rec.meta["success"]:
             _save_episode(Path(root), k, rec, files)
@@ -242,7 +247,8 @@ def _relabel_slot(root: Path, plan: Plan, k: int, env, files: list) -> dict:
     if (plan.policy, plan.detector) not in _AGENTS:
         _AGENTS[(plan.policy, plan.detector)] = make_agent(plan.policy, plan.detector)
     seed = plan.episode_seed(k, 0)
-    rec = record_episode(env, RelabelledAgent(_AGENTS[(plan.policy, plan.detector)], plan.beta, seed=seed), seed)
+    rec = record_episode(env, RelabelledAgent(_AGENTS[(plan.policy, plan.detector)], plan.beta, seed=seed,
+                                               descent_slope=plan.descent_slope), seed)
     if not rec.rgb:  # the detector missed an object: no state was visited
         marker = episode_path(root, k).with_suffix(".skip")
         _save_text(marker, json.dumps({"slot": k, "attempts": 1, "reason": rec.meta["reason"]}), files)

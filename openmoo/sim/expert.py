@@ -20,6 +20,7 @@ while the hand is away from every object, so the expert still succeeds.
 
 from __future__ import annotations
 
+from contextvars import ContextVar
 from dataclasses import dataclass
 from typing import Callable
 
@@ -37,7 +38,10 @@ from openmoo.sim.world import ON_SIDE_COS, UPRIGHT_COS, ObjectState, World
 TIP_BELOW_TCP = 0.02  # fingertips are this far below the TCP
 PALM_ABOVE_TCP = 0.045  # palm underside above the TCP
 MIN_TCP_Z = TIP_BELOW_TCP + 0.003
-DESCENT_SLOPE = 3.0  # metres of height per metre of xy error while approaching
+DESCENT_SLOPE = 3.0  # metres of height per metre of xy error while approaching (Expert(descent_slope=...))
+# The slope the running Expert.act asked for; approach() and carry() read it, so the oracles keep
+# their (World, Start) signature.
+_SLOPE: ContextVar[float] = ContextVar("descent_slope", default=DESCENT_SLOPE)
 
 
 @dataclass
@@ -174,7 +178,7 @@ def approach(w: World, goal: np.ndarray, yaw: float, clear_z: float) -> tuple[np
     yaw_err = abs(wrap_angle(yaw - hand_yaw(w), np.pi))
     tilt = hand_tilt(w)
     max_lift = max(clear_z + TIP_BELOW_TCP + 0.02 - goal[2], 0.06)
-    lift = min(max_lift, DESCENT_SLOPE * xy_err + 0.1 * yaw_err + 0.3 * tilt)
+    lift = min(max_lift, _SLOPE.get() * xy_err + 0.1 * yaw_err + 0.3 * tilt)
     target = goal.copy()
     target[2] = goal[2] + lift
     below = max(0.0, target[2] - tcp[2])  # travel slowly while well below the safe height
@@ -212,7 +216,7 @@ def carry(w: World, i: int, dest_xy: np.ndarray, bottom_z: float, yaw: float, sk
     xy_err = float(np.linalg.norm(dest_xy - o.pos[:2]))
     yaw_err = abs(wrap_angle(yaw - hand_yaw(w), np.pi))
     max_lift = max(clear_height(w, skip) + 0.03 - bottom_z, 0.05)
-    want_bottom = bottom_z + min(max_lift, DESCENT_SLOPE * xy_err + 0.1 * yaw_err)
+    want_bottom = bottom_z + min(max_lift, _SLOPE.get() * xy_err + 0.1 * yaw_err)
     target = tcp.copy()
     target[2] = tcp[2] + (want_bottom - o.bottom_z)
     below = max(0.0, want_bottom - o.bottom_z)
@@ -354,12 +358,19 @@ class Expert:
     holding one): DART-style recovery data, the states a policy's own small errors lead to where
     precision matters, each labelled with the expert's correction. Measured: the expert still
     succeeds with 3 mm there; with 5 mm on every step about half its picks fail, with 1 cm nearly all.
+    descent_slope: how steeply the hand descends onto its goal, metres of height above it per metre
+    of horizontal error left (while approaching an object and while carrying one to its
+    destination). A policy's height label near an object is this times its horizontal error.
     """
 
-    def __init__(self, noise: float = 0.0, noise_clearance: float = 0.05, seed: int | None = None, noise_near: float = 0.0):
+    def __init__(self, noise: float = 0.0, noise_clearance: float = 0.05, seed: int | None = None, noise_near: float = 0.0,
+                 descent_slope: float = DESCENT_SLOPE):
         if not (noise >= 0 and noise_near >= 0):
             raise ValueError(f"expert noise must be >= 0 metres, got noise={noise}, noise_near={noise_near}")
+        if not 0.5 <= descent_slope <= 10:
+            raise ValueError(f"descent_slope is metres of height per metre of horizontal error, in [0.5, 10]; got {descent_slope}")
         self.noise, self.noise_clearance, self.noise_near = noise, noise_clearance, noise_near
+        self.descent_slope = float(descent_slope)
         self.rng = np.random.default_rng(seed)
 
     def act(self, env: TabletopEnv) -> ExpertStep:
@@ -368,7 +379,11 @@ class Expert:
             oracle = ORACLES[ep.skill]
         except KeyError:
             raise ValueError(f"no oracle for skill {ep.skill!r}; register one with register_oracle") from None
-        t = oracle(w, ep.start)
+        token = _SLOPE.set(self.descent_slope)
+        try:
+            t = oracle(w, ep.start)
+        finally:
+            _SLOPE.reset(token)
         a = to_action(w, t)
         executed = a.copy()
         std = (self.noise if self._far_from_objects(w) else self.noise_near) if self.noise or self.noise_near else 0.0
