@@ -66,12 +66,11 @@ def _image_query_file(path: str):
 
 
 def _run(args) -> int:
-    from openmoo.run import run_instruction
+    from openmoo.run import read_instruction, run_instruction
 
-    if not args.strict:  # say what the free text was read as before the episode starts (stderr under --json)
-        from openmoo.freeform import understand
-
-        print(understand(args.instruction), file=sys.stderr if args.json else sys.stdout, flush=True)
+    if not args.strict:  # say what the free text was read as before the episode starts (stderr under --json),
+        # with each noun mapped to a catalog category ("understood: pick rubber duck (...)  [duck -> rubber duck]")
+        print(read_instruction(args.instruction, tuple(args.catalog)), file=sys.stderr if args.json else sys.stdout, flush=True)
     res = run_instruction(args.instruction, policy=args.policy, detector=args.detector, seed=args.seed, distractors=args.scene_objects,
                           variant=args.variant, video=args.video, catalog_files=tuple(args.catalog), image_queries=args.image_query,
                           clicks=args.click, strict=args.strict)

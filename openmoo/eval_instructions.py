@@ -19,7 +19,8 @@ the scene): a plain line's scene is `moo run`'s (:func:`openmoo.run.scene_option
 is :func:`openmoo.spatial_scenes.build`'s, where the reference means instruction object 0 and
 objects of its category stand around it. Two arms run in that scene:
 
-``free-form``    what the parser made of the free text, exactly as `moo run` would run it: a plain
+``free-form``    what the parser made of the free text, exactly as `moo run` would run it (a noun
+                 that names one catalog category replaced by it, openmoo.catalog_nouns): a plain
                  reading through the scene's own descriptions, a spatial one as
                  :class:`~openmoo.episode.SpatialQuery` (every box of the bare description, the
                  resolver chooses). A refusal, or a reading that differs from the expected one (skill,
@@ -54,6 +55,7 @@ import numpy as np
 
 import openmoo
 from openmoo.catalog import CatalogError, load_catalog
+from openmoo.catalog_nouns import nouns_of
 from openmoo.evaluate import weights_key, code_version, describe_policy
 from openmoo.freeform import REFERENCE_KINDS, Understood, read_described, same_reading, understand
 from openmoo.instruction import InstructionError
@@ -82,8 +84,9 @@ class Line:
     text: str
     expected: str
     want: Understood | None  # None: REFUSE
-    got: Understood | None = None  # the parser's reading; None: refused (why)
+    got: Understood | None = None  # the parser's reading, in the catalog's nouns; None: refused (why)
     why: str = ""
+    nouns: tuple[tuple[str, str], ...] = ()  # (as said, catalog category) for each description the map replaced
 
     @property
     def spatial(self) -> bool:
@@ -176,15 +179,18 @@ def check_scene(want: Understood, catalog) -> None:
 
 
 def read_free_text(lines: list[Line], progress: bool = True) -> list[Line]:
-    """Each line with the parser's reading of its free text (or why it refused)."""
+    """Each line with the parser's reading of its free text (or why it refused), its nouns mapped to
+    the catalog's categories as `moo run` maps them (openmoo.catalog_nouns)."""
     from dataclasses import replace
 
     from tqdm import tqdm
 
+    nouns = nouns_of(load_catalog())
     out = []
     for line in tqdm(lines, desc="parse", unit="line", disable=not progress):
         try:
-            out.append(replace(line, got=understand(line.text)))
+            reading = nouns.apply(understand(line.text))
+            out.append(replace(line, got=reading.understood, nouns=reading.nouns))
         except InstructionError as e:
             why = str(e).split(". Rephrase")[0].split("free text: ", 1)[-1]
             out.append(replace(line, why=why))
@@ -277,7 +283,7 @@ def _run_job(job: Job) -> list[dict]:
     base = {"file": line.file, "line": line.number, "text": line.text, "expected": line.expected,
             "kind": "spatial" if line.spatial else "plain", "reference": line.reference, "skill": line.want.skill, "k": job.k,
             "seed": job.seed, "parse": line.parse,
-            "understood": None if line.got is None else line.got.described}
+            "understood": None if line.got is None else line.got.described, "nouns": dict(line.nouns)}
     try:
         env, episode_seed, options = _scene(line.want, job.seed)
     except RuntimeError as e:  # no layout where the reference is clear

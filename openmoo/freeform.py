@@ -8,6 +8,7 @@
 
     python -m openmoo.freeform "hand me the tennis ball please"          # understood: pick tennis ball
     python -m openmoo.freeform --bench tests/data/freeform_heldout6.tsv  # accuracy, refusals, wrong parses
+    python -m openmoo.catalog_nouns --bench tests/data/spatial_heldout2.tsv  # the same, nouns mapped to the catalog's
 
 How it works, top to bottom in :func:`understand`:
 
@@ -1372,13 +1373,16 @@ def same_reading(a: Understood, b: Understood) -> bool:
     return (a.skill, a.objects) == (b.skill, b.objects) and [key(r) for r in a.references] == [key(r) for r in b.references]
 
 
-def benchmark(path: str | Path, threshold: float = THRESHOLD, margin: float = MARGIN) -> Bench:
-    """Right = the expected skill, objects and references (or a refusal where REFUSE is expected)."""
+def benchmark(path: str | Path, threshold: float = THRESHOLD, margin: float = MARGIN, read=None) -> Bench:
+    """Right = the expected skill, objects and references (or a refusal where REFUSE is expected).
+    ``read(text, threshold, margin)`` reads each line (default :func:`understand`): a caller that knows
+    the catalog scores its reading (``python -m openmoo.catalog_nouns --bench``), this module knowing none."""
+    read = read or understand
     b = Bench([], [], [])
     for free, expected in read_phrasings(path):
         want = None if expected == "REFUSE" else read_described(expected)
         try:
-            got = understand(free, threshold, margin)
+            got = read(free, threshold, margin)
         except InstructionError as e:
             if want is None:
                 b.right.append((free, expected))

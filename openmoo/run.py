@@ -5,6 +5,7 @@
     result["success"], result["reason"]
     run_instruction("pick purple eggplant", image_queries=["eggplant.png"])   # say which object with a crop
     run_instruction("pick purple eggplant", clicks=[(x, y)])                   # ... or a pixel of the first frame
+    run_instruction("grab the aubergine on the left")["nouns"]                # {'aubergine': 'eggplant'}
 
 The scene holds the named objects plus 2-4 distractors; the episode itself is
 :func:`openmoo.episode.run_episode` (the detector once on the first frame for the policies that
@@ -19,6 +20,11 @@ one per object: files or uint8 arrays, given to the detector instead of the text
 the first frame (``clicks``, one (x, y) per object: the mask's dots themselves, no detector). The
 first frame of a seed is the same on every run: ``video="out/a.mp4"`` writes it as ``out/a.png``, to
 click on.
+
+Free text is read by :func:`openmoo.freeform.understand`, then a noun that names exactly one
+category of the catalog is replaced by it (:mod:`openmoo.catalog_nouns`: "duck" -> "rubber duck"),
+so the detector is asked for the words it was trained on; the result's ``nouns`` lists each
+replacement, and :func:`read_instruction` gives the reading `moo run` prints before the episode.
 """
 
 from __future__ import annotations
@@ -29,6 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from openmoo.catalog import load_catalog
+from openmoo.catalog_nouns import nouns_of, understand_in_catalog
 from openmoo.episode import Click, EpisodeVideo, ImageQuery, fixed_queries, make_agent, run_episode
 from openmoo.freeform import understand
 from openmoo.instruction import InstructionError, parse
@@ -56,12 +63,17 @@ def run_instruction(
 ) -> dict:
     if not isinstance(seed, numbers.Integral) or seed < 0:  # gymnasium raises its own, non-ValueError, error
         raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
-    understood = None if strict else understand(text)
-    ins = parse(text) if strict else understood.instruction  # free text -> its canonical instruction
+    said = None if strict else understand(text)  # free text -> its canonical instruction (refused before anything is loaded)
+    ins = parse(text) if strict else said.instruction
     catalog = load_catalog(catalog_files)
+    reading = None if strict else nouns_of(catalog).apply(said)  # in the catalog's nouns: "duck" -> "rubber duck"
+    understood = None if strict else reading.understood
+    if understood is not None:
+        ins = understood.instruction
     spatial = understood is not None and any(understood.references)
     if spatial:  # "the soda can on the left": a scene with other soda cans, only the reference tells them apart
-        return _run_spatial(understood, catalog, policy, detector, seed, variant, video, video_size, image_queries, clicks, distractors)
+        return _run_spatial(understood, catalog, policy, detector, seed, variant, video, video_size, image_queries, clicks,
+                            distractors) | _nouns(reading)
     options = scene_options(ins, catalog, distractors)
     queries = _queries(ins, policy, detector, image_queries, clicks)
     agent = make_agent(policy, detector, None if queries is None else fixed_queries(queries))
@@ -73,9 +85,20 @@ def run_instruction(
     env = scene_env(ins, catalog, variant, agent.image_size)
     recorder = EpisodeVideo(size=video_size) if video else None
     r = run_episode(env, agent, seed, options, on_step=recorder)
-    result = _record(r, policy, seed, detector, queries, recorder, video)
+    result = _record(r, policy, seed, detector, queries, recorder, video) | _nouns(reading)
     env.close()
     return result
+
+
+def read_instruction(text: str, catalog_files: tuple[str, ...] = ()):
+    """What `moo run` makes of free text before it runs it (:class:`openmoo.catalog_nouns.NounReading`:
+    ``understood``, ``nouns``; its str is the 'understood: ...' line with the nouns it mapped)."""
+    return understand_in_catalog(text, load_catalog(catalog_files))
+
+
+def _nouns(reading) -> dict:
+    """The result's record of the user's nouns replaced by catalog categories ({} where none was)."""
+    return {"nouns": dict(reading.nouns)} if reading is not None and reading.nouns else {}
 
 
 def _record(r, policy: str, seed: int, detector: str, queries: list | None, recorder, video) -> dict:

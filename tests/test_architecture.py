@@ -26,6 +26,7 @@ ALLOWED = {
     "hardware": set(),
     "catalog": {"instruction"},
     "freeform": {"instruction", "text"},
+    "catalog_nouns": {"catalog", "freeform", "instruction"},
     "sim": {"action", "camera", "instruction", "catalog"},
     "policy": {"action", "camera", "instruction", "mask", "text", "checkpoint"},
     "detect": {"instruction", "text", "checkpoint", "mask", "hardware"},
@@ -39,11 +40,11 @@ ALLOWED = {
     "evaluate": {"catalog", "checkpoint", "episode", "reports", "sim", "policy", "parallel"},
     "spatial": {"camera"},
     "spatial_scenes": {"catalog", "sim", "freeform", "detect", "episode", "spatial"},
-    "run": {"catalog", "episode", "freeform", "instruction", "sim", "video", "spatial_scenes"},
-    "eval_instructions": {"catalog", "episode", "evaluate", "freeform", "instruction", "mask", "parallel", "reports", "run", "sim",
+    "run": {"catalog", "catalog_nouns", "episode", "freeform", "instruction", "sim", "video", "spatial_scenes"},
+    "eval_instructions": {"catalog", "catalog_nouns", "episode", "evaluate", "freeform", "instruction", "mask", "parallel", "reports", "run", "sim",
                           "spatial_scenes"},
     "bench_expert": {"episode", "sim"},
-    "serve": {"argtypes", "catalog", "episode", "freeform", "instruction", "policy", "run", "sim", "video"},
+    "serve": {"argtypes", "catalog", "catalog_nouns", "episode", "freeform", "instruction", "policy", "run", "sim", "video"},
     "cli": None,  # the command line may compose anything
 }
 # third-party modules a package must not load (the policy and the runtime detectors run without a simulator)

@@ -5,7 +5,8 @@ watch the rollout.
     GET  /api/options           splits, verbs, variants, policies, the objects each verb can take per split
     GET  /api/random?split=&verb=   a random instruction of that verb from that split, and a seed
     POST /api/scene             JSON {instruction (a template or free text) | verb + objects, seed, variant, distractors}
-                                -> the scene's id, "understood: ...", its first frame's URL and objects
+                                -> the scene's id, "understood: ...", the nouns mapped to catalog categories
+                                ({"duck": "rubber duck"}), its first frame's URL and objects
     POST /api/run               multipart form: scene, modality (text | click | image), clicks "x,y;x,y"
                                 (pixels of the policy's first frame), image1/image2 (PNG/JPEG exemplars), policy
                                 -> 202 {run}; 409 while another episode runs
@@ -177,7 +178,7 @@ class AppState:
     # ---------------------------------------------------------------- scenes
     def scene(self, body: dict) -> dict:
         from openmoo.catalog import load_catalog
-        from openmoo.freeform import understand
+        from openmoo.catalog_nouns import understand_in_catalog
         from openmoo.instruction import TEMPLATES, InstructionError, make
         from openmoo.sim.variants import VARIANTS
 
@@ -199,11 +200,12 @@ class AppState:
                 text = make(verb, *objects).text
             else:
                 text = check_text("instruction", body.get("instruction"), "pick purple eggplant")
+            catalog = load_catalog()
             with self._understand:  # the free-text encoder loads once
-                understood = understand(text)
+                reading = understand_in_catalog(text, catalog)  # "duck" -> "rubber duck": the catalog's words for the detector
+            understood = reading.understood
         except InstructionError as e:
             raise RequestError(f"instruction: {e}") from None
-        catalog = load_catalog()
         distractors = body.get("distractors") or None
         if distractors is not None:
             if isinstance(distractors, str):
@@ -236,7 +238,7 @@ class AppState:
             raise RequestError(str(e), 503) from None
         s = Scene(sid, understood.text, understood.skill, understood.objects, seed, variant, distractors, policy, info["image_size"], info)
         self._remember(self.scenes, sid, s)
-        return s.to_json() | {"understood": str(understood)}
+        return s.to_json() | {"understood": str(reading), "nouns": dict(reading.nouns)}
 
     # ---------------------------------------------------------------- runs
     def start_run(self, fields: dict[str, str], files: dict) -> dict:
