@@ -226,7 +226,7 @@ class TrainingError(RuntimeError):
 
 STATE = "train_state.pt"
 # the flags that define the model; on --resume they must agree with the checkpoint (or be left out)
-MODEL_FLAGS = {"policy": "moo", "preset": "moo-cpu", "history": 6, "gripper_token": False, "chunk": 1}
+MODEL_FLAGS = {"policy": "moo", "preset": "moo-cpu", "history": 6, "gripper_token": False, "chunk": 1, "proprio_bands": 0}
 
 
 def _start(args, out: Path, device: str):
@@ -248,7 +248,7 @@ def _start(args, out: Path, device: str):
             if getattr(args, flag) is None:
                 setattr(args, flag, default)
         policy = make_policy(preset(args.preset, args.policy, history=args.history, gripper_token=args.gripper_token,
-                                    chunk=args.chunk)).to(device)
+                                    chunk=args.chunk, proprio_bands=args.proprio_bands)).to(device)
         return policy, 0, None
     finish(out)  # a save killed after it committed is completed, one killed before is discarded
     policy = load_policy(out, device).train()
@@ -281,7 +281,10 @@ def _check_flags(args, policy, out: Path) -> None:
         wrong.append("--gripper-token (the run has none)")
     if given.get("chunk", cfg.chunk) != cfg.chunk:
         wrong.append(f"--chunk {given['chunk']} (the run has {cfg.chunk})")
-    arch = {"history": cfg.history, "gripper_token": cfg.gripper_token, "chunk": cfg.chunk}  # the config's model flags
+    if given.get("proprio_bands", cfg.proprio_bands) != cfg.proprio_bands:
+        wrong.append(f"--proprio-bands {given['proprio_bands']} (the run has {cfg.proprio_bands})")
+    arch = {"history": cfg.history, "gripper_token": cfg.gripper_token, "chunk": cfg.chunk,
+            "proprio_bands": cfg.proprio_bands}  # the config's model flags
     if "preset" in given and preset(given["preset"], cfg.kind, **arch).to_dict() != cfg.to_dict():
         wrong.append(f"--preset {given['preset']} (the run's architecture differs from it)")
     trained_with = policy.meta.get("detector")
@@ -327,6 +330,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="add a token with the gripper projected into the image (PolicyConfig.gripper_token)")
     p.add_argument("--chunk", type=positive_int,
                    help="action chunking: each step also predicts the next CHUNK - 1 actions, ensembled at run time (default 1)")
+    p.add_argument("--proprio-bands", type=non_negative_int,
+                   help="Fourier features of the TCP position and jaw gap in the proprioception token, this many octaves "
+                        "from 64 cm down (default 0: the raw numbers; PolicyConfig.proprio_bands)")
     p.add_argument("--detector", default="miniowl",
                    help="masks from this detector on each first frame: a backend of `moo detect`, oracle (ground truth), "
                         "none (all-zero masks, the no-grounding control), or a miniowl weights folder")

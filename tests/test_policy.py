@@ -317,3 +317,23 @@ def test_gripper_token_reads_the_gripper_where_the_camera_sees_it():
     p = make_policy(cfg)
     assert p.frame_tokens == make_policy(tiny("moo")).frame_tokens + 1
     assert torch.isfinite(p(batch(cfg))["loss"])
+
+
+def test_proprio_bands_resolve_millimetres_and_default_to_the_raw_numbers():
+    """proprio_bands 0 passes the 8 numbers through (old checkpoints load as they were); with bands
+    the TCP position and the jaw gap also come as sines and cosines, so 1 mm of height moves the
+    finest band's phase by 2 pi * 1 mm / 2 cm, and a policy built with them trains and round-trips."""
+    from openmoo.policy.base import PROPRIO_WAVELENGTH, proprio_features
+
+    p = torch.zeros(2, 8)
+    p[:, 2] = torch.tensor([0.030, 0.031])  # one millimetre apart in height
+    assert torch.equal(proprio_features(p, 0), p)
+    f = proprio_features(p, 6)
+    assert f.shape == (2, 8 + 8 * 6) and torch.equal(f[:, :8], p)
+    finest = PROPRIO_WAVELENGTH / 2**5
+    phase = torch.atan2(f[:, 8 + 2 * 6 + 5], f[:, 8 + 4 * 6 + 2 * 6 + 5])  # z's sin and cos of the last band
+    assert float(phase[1] - phase[0]) == pytest.approx(2 * np.pi * 0.001 / finest, rel=1e-3)
+    assert PolicyConfig().proprio_bands == 0
+    cfg = tiny("moo", gripper_token=True, proprio_bands=6)
+    pol = make_policy(cfg)
+    assert pol.proprio.in_features == 56 and torch.isfinite(pol(batch(cfg))["loss"])

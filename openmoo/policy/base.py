@@ -49,6 +49,10 @@ class PolicyConfig:
     tokens: int = 8  # TokenLearner tokens per frame
     transformer: TransformerSpec = field(default_factory=lambda: TransformerSpec(width=128, layers=2, heads=4))
     use_proprio: bool = True  # a proprioception token per frame (not in RT-1; helps precise grasps)
+    # > 0: the proprioception token also reads the TCP position and the jaw gap as sines and cosines
+    # of wavelengths 64 cm / 2^k, k < proprio_bands (Fourier features), so millimetres of height
+    # move the token as much as centimetres do; 0: the raw 8 numbers only (a linear map of metres)
+    proprio_bands: int = 0
     # one more token per frame: the gripper projected into the image (the camera is fixed and known),
     # its offset to each mask dot, and the features pooled where it is (see gripper_readout)
     gripper_token: bool = False
@@ -119,6 +123,20 @@ def mask_readout(mask: torch.Tensor, feats: torch.Tensor | None = None) -> torch
     return torch.stack(out, 1)
 
 
+PROPRIO_WAVELENGTH = 0.64  # metres: the longest wavelength of the proprioception's Fourier features
+
+
+def proprio_features(proprio: torch.Tensor, bands: int) -> torch.Tensor:
+    """(N, 8) proprioception (TCP position, orientation quaternion, jaw gap) -> (N, 8 + 8 * bands):
+    the raw numbers, then sin and cos of the TCP position and the jaw gap at wavelengths
+    PROPRIO_WAVELENGTH / 2^k for k < bands (2 cm at k = 5: a millimetre turns the phase by 0.3 rad)."""
+    if bands <= 0:
+        return proprio
+    freq = 2 * torch.pi / PROPRIO_WAVELENGTH * 2.0 ** torch.arange(bands, dtype=proprio.dtype, device=proprio.device)
+    x = torch.cat([proprio[:, :3], proprio[:, 7:8]], 1)[:, :, None] * freq  # (N, 4, bands)
+    return torch.cat([proprio, torch.sin(x).flatten(1), torch.cos(x).flatten(1)], 1)
+
+
 def gripper_readout(proprio: torch.Tensor, mask: torch.Tensor | None, feats: torch.Tensor, image_size: int) -> torch.Tensor:
     """Where the gripper is in the image, and where the mask's dots are from it.
 
@@ -162,7 +180,7 @@ class TokenPolicy(nn.Module):
         self.proj = nn.Linear(feat_ch, d)
         self.frame_mask_tokens = c.mask_tokens and self.uses_mask and self.mask_in_image
         self.mask_proj = nn.Linear(feat_ch + 3, d) if self.frame_mask_tokens else None
-        self.proprio = nn.Linear(8, d) if c.use_proprio else None
+        self.proprio = nn.Linear(8 + 8 * c.proprio_bands, d) if c.use_proprio else None
         self.gripper_proj = nn.Linear(feat_ch + 2 + 3 * len(MASK_VALUES), d) if c.gripper_token else None
         self.frame_tokens = (c.tokens + (len(MASK_VALUES) if self.frame_mask_tokens else 0) + (1 if c.use_proprio else 0)
                              + (1 if c.gripper_token else 0))
@@ -216,7 +234,7 @@ class TokenPolicy(nn.Module):
         if self.frame_mask_tokens:
             tok = torch.cat([tok, self.mask_proj(mask_readout(mask, feats))], 1)
         if self.proprio is not None:
-            tok = torch.cat([tok, self.proprio(proprio)[:, None]], 1)
+            tok = torch.cat([tok, self.proprio(proprio_features(proprio, self.config.proprio_bands))[:, None]], 1)
         if self.gripper_proj is not None:
             tok = torch.cat([tok, self.gripper_proj(gripper_readout(proprio, mask, feats, self.config.image_size))[:, None]], 1)
         return tok
