@@ -2,6 +2,7 @@
 (approaching), by how far the gripper is from the first object's dot in the image.
 
     python recipes/near_object_error.py --policy moo --val-data data/val
+    python recipes/near_object_error.py --policy moo --val-data data/val --by-grasp-height   # within 6 px, by the jaw's closing height
 
 The gripper's pixel is its TCP projected through the fixed camera (as the gripper token does), the
 dot is the mask's 1.0 pixel (the detector's box centre on the first frame; the object has not moved
@@ -30,6 +31,8 @@ def main() -> None:
     p.add_argument("--detector", default="miniowl")
     p.add_argument("--skills", default="pick,move_near,place_upright,place_into")
     p.add_argument("--threads", type=int, default=2)
+    p.add_argument("--by-grasp-height", action="store_true",
+                   help="instead: the steps within 6 px of the dot, by the TCP height where the expert's label first closes the jaw")
     args = p.parse_args()
     torch.set_num_threads(args.threads)
     policy = load_named(args.policy).eval()
@@ -51,6 +54,26 @@ def main() -> None:
     dist = np.hypot(u - dots[:, 0], v - dots[:, 1]) * 128 / size
     skills = np.array([vs.skills[i] for i, _ in vs.pairs])
     approaching = label[:, 6] < 0.5
+    if args.by_grasp_height:
+        eps = np.array([i for i, _ in vs.pairs])
+        closed = {}
+        for j in np.argsort(rows):  # each episode's TCP height at its first closing label
+            if eps[j] not in closed and label[j, 6] >= 0.5:
+                closed[eps[j]] = proprio[j, 2]
+        height = np.array([closed.get(e, np.nan) for e in eps])
+        print(f"{args.policy} on {args.val_data}: jaw-open steps within 6 px of the dot, by the height the jaw closes at")
+        print("| skill | closing height cm | steps | episodes | z error mm | z bias mm | xy error mm |")
+        print("|---|---|---|---|---|---|---|")
+        for skill in args.skills.split(","):
+            for lo, hi in ((0, 0.03), (0.03, 0.045), (0.045, 0.08), (0.08, np.inf)):
+                sel = (skills == skill) & approaching & (dist < 6) & (height >= lo) & (height < hi)
+                if sel.sum() < 5:
+                    continue
+                dz = (pred[sel, 2] - label[sel, 2]) * 1000
+                xy = np.linalg.norm(pred[sel, :2] - label[sel, :2], axis=1).mean() * 1000
+                print(f"| {skill} | {lo * 100:.1f}-{'' if hi == np.inf else f'{hi * 100:.1f}'} | {sel.sum()} | {len(set(eps[sel]))} "
+                      f"| {np.abs(dz).mean():.1f} | {dz.mean():+.1f} | {xy:.1f} |")
+        return
     print(f"{args.policy} on {args.val_data}: jaw-open steps by the gripper's distance from the dot (pixels of 128)")
     print("| skill | pixels | steps | error cm | label cm | xy error mm | z error mm |")
     print("|---|---|---|---|---|---|---|")
