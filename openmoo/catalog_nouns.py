@@ -47,7 +47,7 @@ from pathlib import Path
 import yaml
 
 from openmoo.catalog import PACKAGE_FILE, Catalog, load_catalog
-from openmoo.freeform import Understood, benchmark, format_bench, understand
+from openmoo.freeform import Understood, benchmark, format_bench, print_readings, understand
 from openmoo.instruction import Instruction, InstructionError, make
 
 # Regional and colloquial words for things a catalog may hold, as said -> the standard word. Written
@@ -208,14 +208,7 @@ def main(argv: list[str] | None = None) -> int:
 
         print(format_bench(benchmark(args.bench, read=read), args.bench) + f"\n  (catalog nouns, {len(mapped)} description(s) "
               "mapped: " + ", ".join(f"{s!r} -> {m!r}" for s, m in dict.fromkeys(mapped)) + ")")
-    code = 0
-    for t in args.text:
-        try:
-            print(understand_in_catalog(t, catalog))
-        except InstructionError as e:
-            print(f"refused: {e}")
-            code = 2
-    return code
+    return print_readings(args.text, lambda t: understand_in_catalog(t, catalog))
 
 
 if __name__ == "__main__":

@@ -1413,10 +1413,15 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     if args.bench:
         print(format_bench(benchmark(args.bench), args.bench))
+    return print_readings(args.text, understand)
+
+
+def print_readings(texts: list[str], read) -> int:
+    """Print ``read(text)`` for each text, or why it was refused; 2 if any was, else 0 (the CLIs' exit code)."""
     code = 0
-    for t in args.text:
+    for t in texts:
         try:
-            print(understand(t))
+            print(read(t))
         except InstructionError as e:
             print(f"refused: {e}")
             code = 2
