@@ -41,12 +41,7 @@ import argparse
 import functools
 import sys
 from dataclasses import dataclass, replace
-from importlib import resources
-from pathlib import Path
-
-import yaml
-
-from openmoo.catalog import PACKAGE_FILE, Catalog, load_catalog
+from openmoo.catalog import Catalog, load_catalog
 from openmoo.freeform import Understood, benchmark, format_bench, print_readings, understand
 from openmoo.instruction import Instruction, InstructionError, make
 
@@ -63,22 +58,6 @@ VARIANTS: dict[str, str] = {
 _HEAD_ENDS = ("of", "with", "for")
 
 
-def category_names(catalog: Catalog) -> dict[str, tuple[str, ...]]:
-    """Category -> its names, noun first, then its synonyms, as the catalog files give them (a
-    category without a ``noun`` is called by its key, underscores as spaces)."""
-    docs = {}
-    for source in sorted({o.source for o in catalog}):
-        text = (resources.files("openmoo.catalog").joinpath("objects.yaml").read_text() if source == PACKAGE_FILE
-                else Path(source).read_text(encoding="utf-8"))
-        docs[source] = yaml.safe_load(text).get("categories") or {}  # the file passed the schema when it was loaded
-    out = {}
-    for cat in catalog.categories:
-        entry = next((d[cat] for d in docs.values() if cat in d), {})
-        names = [entry.get("noun", cat.replace("_", " ")), *entry.get("synonyms", ())]
-        out[cat] = tuple(dict.fromkeys(" ".join(n.lower().split()) for n in names))
-    return out
-
-
 def _head(name: str) -> str:
     words = name.split()
     cut = next((i for i, w in enumerate(words) if w in _HEAD_ENDS and i > 0), len(words))
@@ -89,7 +68,7 @@ class CatalogNouns:
     """The map of one catalog: :meth:`description` for one object description, :meth:`apply` for a reading."""
 
     def __init__(self, catalog: Catalog):
-        names = category_names(catalog)
+        names = catalog.category_names
         self.nouns = {cat: ns[0] for cat, ns in names.items()}
         self._exact = {o.id for o in catalog} | {o.name.lower() for o in catalog}
         self._phrases: dict[str, set[str]] = {}  # a category's name -> the categories it names

@@ -5,7 +5,7 @@ ambiguous one stays as said, attributes are kept, categories and templates are u
 import pytest
 
 from openmoo.catalog import load_catalog
-from openmoo.catalog_nouns import VARIANTS, CatalogNouns, category_names, nouns_of
+from openmoo.catalog_nouns import VARIANTS, CatalogNouns, nouns_of
 from openmoo.freeform import Reference, Understood
 from openmoo.instruction import make, parse
 
@@ -40,7 +40,7 @@ def test_a_noun_naming_several_categories_stays_as_said(nouns, said):
 
 def test_the_ambiguous_words_really_name_several_categories():
     """The test above must be able to fail: each of its words ends (or starts) two catalog names."""
-    names = category_names(load_catalog())
+    names = load_catalog().category_names
     for word in ("ball", "bottle", "box", "bar"):
         assert sum(any(n.split()[-1] == word for n in ns) for ns in names.values()) >= 2, word
     assert sum(ns[0].startswith("soap") or "soap" in ns for ns in names.values()) >= 2

@@ -103,7 +103,8 @@ class ObjectSpec:
 class Catalog:
     """All objects by id, with split and eligibility queries."""
 
-    def __init__(self, objects: list[ObjectSpec], name: str = "openmoo-default", version: str = "1"):
+    def __init__(self, objects: list[ObjectSpec], name: str = "openmoo-default", version: str = "1",
+                 category_names: dict[str, tuple[str, ...]] | None = None):
         self.objects: dict[str, ObjectSpec] = {}
         for o in objects:
             if o.id in self.objects:
@@ -111,6 +112,9 @@ class Catalog:
             self.objects[o.id] = o
         self.name = name
         self.version = version
+        # category -> what it is called, its noun first, then its synonyms (as the catalog files give them)
+        given = category_names or {}
+        self.category_names: dict[str, tuple[str, ...]] = {c: given.get(c, (c.replace("_", " "),)) for c in self.categories}
 
     def __len__(self) -> int:
         return len(self.objects)
@@ -247,6 +251,13 @@ def _read_file(path: str) -> str:
         raise CatalogError(f"{path}: not a UTF-8 text file (a catalog file is YAML)") from None
 
 
+def _names(cats: dict) -> dict[str, tuple[str, ...]]:
+    """A file's categories -> their names: the noun (the key, underscores as spaces, without one),
+    then the synonyms, lower case, single spaces, each once."""
+    return {k: tuple(dict.fromkeys(" ".join(n.lower().split()) for n in [c.get("noun", k.replace("_", " ")), *c.get("synonyms", ())]))
+            for k, c in cats.items()}
+
+
 @functools.lru_cache(maxsize=8)
 def _load(extra: tuple[tuple[str, int], ...]) -> Catalog:
     package_categories, objs = _package()
@@ -255,11 +266,13 @@ def _load(extra: tuple[tuple[str, int], ...]) -> Catalog:
     for o in objs:
         taken[o.id] = taken[o.name] = (o.id, o.source)
     names = ["openmoo-default"]
+    category_names = _names(package_categories)
     for path, _ in extra:
-        _, more = _parse_file(_read_file(path), path, package_categories, taken)
+        cats, more = _parse_file(_read_file(path), path, package_categories, taken)
         objs += more
         names.append(Path(path).stem)
-    return Catalog(objs, name="+".join(names))
+        category_names = _names(cats) | category_names  # a package category keeps its own names
+    return Catalog(objs, name="+".join(names), category_names=category_names)
 
 
 def _modified(path: str) -> int:
