@@ -108,8 +108,11 @@ def _check_noise(args) -> None:
     for flag, v in (("--noise", args.noise), ("--noise-near", args.noise_near)):
         if not v >= 0:
             raise ValueError(f"{flag} is a standard deviation in metres, >= 0; got {v}")
-    if not 0.5 <= args.descent_slope <= 10:
-        raise ValueError(f"--descent-slope is metres of height per metre of horizontal error, in [0.5, 10]; got {args.descent_slope}")
+    from openmoo.sim.expert import DESCENT_SLOPE_RANGE
+
+    lo, hi = DESCENT_SLOPE_RANGE
+    if not lo <= args.descent_slope <= hi:
+        raise ValueError(f"--descent-slope is metres of height per metre of horizontal error, in [{lo:g}, {hi:g}]; got {args.descent_slope}")
 
 
 def _bench_expert(args) -> int:

@@ -39,6 +39,7 @@ TIP_BELOW_TCP = 0.02  # fingertips are this far below the TCP
 PALM_ABOVE_TCP = 0.045  # palm underside above the TCP
 MIN_TCP_Z = TIP_BELOW_TCP + 0.003
 DESCENT_SLOPE = 3.0  # metres of height per metre of xy error while approaching (Expert(descent_slope=...))
+DESCENT_SLOPE_RANGE = (0.5, 10.0)  # the slopes Expert accepts
 # The slope the running Expert.act asked for; approach() and carry() read it, so the oracles keep
 # their (World, Start) signature.
 _SLOPE: ContextVar[float] = ContextVar("descent_slope", default=DESCENT_SLOPE)
@@ -367,8 +368,9 @@ class Expert:
                  descent_slope: float = DESCENT_SLOPE):
         if not (noise >= 0 and noise_near >= 0):
             raise ValueError(f"expert noise must be >= 0 metres, got noise={noise}, noise_near={noise_near}")
-        if not 0.5 <= descent_slope <= 10:
-            raise ValueError(f"descent_slope is metres of height per metre of horizontal error, in [0.5, 10]; got {descent_slope}")
+        lo, hi = DESCENT_SLOPE_RANGE
+        if not lo <= descent_slope <= hi:
+            raise ValueError(f"descent_slope is metres of height per metre of horizontal error, in [{lo:g}, {hi:g}]; got {descent_slope}")
         self.noise, self.noise_clearance, self.noise_near = noise, noise_clearance, noise_near
         self.descent_slope = float(descent_slope)
         self.rng = np.random.default_rng(seed)
