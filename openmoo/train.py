@@ -226,7 +226,8 @@ class TrainingError(RuntimeError):
 
 STATE = "train_state.pt"
 # the flags that define the model; on --resume they must agree with the checkpoint (or be left out)
-MODEL_FLAGS = {"policy": "moo", "preset": "moo-cpu", "history": 6, "gripper_token": False, "chunk": 1, "proprio_bands": 0}
+MODEL_FLAGS = {"policy": "moo", "preset": "moo-cpu", "history": 6, "gripper_token": False, "chunk": 1, "proprio_bands": 0,
+               "gripper_crop": 0}
 
 
 def _start(args, out: Path, device: str):
@@ -248,7 +249,8 @@ def _start(args, out: Path, device: str):
             if getattr(args, flag) is None:
                 setattr(args, flag, default)
         policy = make_policy(preset(args.preset, args.policy, history=args.history, gripper_token=args.gripper_token,
-                                    chunk=args.chunk, proprio_bands=args.proprio_bands)).to(device)
+                                    chunk=args.chunk, proprio_bands=args.proprio_bands,
+                                    gripper_crop=args.gripper_crop)).to(device)
         return policy, 0, None
     finish(out)  # a save killed after it committed is completed, one killed before is discarded
     policy = load_policy(out, device).train()
@@ -283,8 +285,10 @@ def _check_flags(args, policy, out: Path) -> None:
         wrong.append(f"--chunk {given['chunk']} (the run has {cfg.chunk})")
     if given.get("proprio_bands", cfg.proprio_bands) != cfg.proprio_bands:
         wrong.append(f"--proprio-bands {given['proprio_bands']} (the run has {cfg.proprio_bands})")
+    if given.get("gripper_crop", cfg.gripper_crop) != cfg.gripper_crop:
+        wrong.append(f"--gripper-crop {given['gripper_crop']} (the run has {cfg.gripper_crop})")
     arch = {"history": cfg.history, "gripper_token": cfg.gripper_token, "chunk": cfg.chunk,
-            "proprio_bands": cfg.proprio_bands}  # the config's model flags
+            "proprio_bands": cfg.proprio_bands, "gripper_crop": cfg.gripper_crop}  # the config's model flags
     if "preset" in given and preset(given["preset"], cfg.kind, **arch).to_dict() != cfg.to_dict():
         wrong.append(f"--preset {given['preset']} (the run's architecture differs from it)")
     trained_with = policy.meta.get("detector")
@@ -333,6 +337,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--proprio-bands", type=non_negative_int,
                    help="Fourier features of the TCP position and jaw gap in the proprioception token, this many octaves "
                         "from 64 cm down (default 0: the raw numbers; PolicyConfig.proprio_bands)")
+    p.add_argument("--gripper-crop", type=non_negative_int, metavar="PIXELS",
+                   help="add a token from a PIXELS x PIXELS crop of the full-resolution frame around the gripper, a multiple "
+                        "of 8 (default 0: none; PolicyConfig.gripper_crop)")
     p.add_argument("--detector", default="miniowl",
                    help="masks from this detector on each first frame: a backend of `moo detect`, oracle (ground truth), "
                         "none (all-zero masks, the no-grounding control), or a miniowl weights folder")

@@ -147,15 +147,19 @@ def _episode(cfg, steps=5, seed=0):
              "proprio": rng.normal(size=8).astype(np.float32)} for _ in range(steps)]
 
 
+TOKENS = {"gripper_token": True, "gripper_crop": 16, "proprio_bands": 2}  # every optional per-frame token
+
+
 def _mask(cfg, r, c):
     m = np.zeros((cfg.image_size, cfg.image_size), np.float32)
     m[r, c] = 1.0
     return m
 
 
+@pytest.mark.parametrize("extra", [{}, TOKENS], ids=["plain", "extra-tokens"])
 @pytest.mark.parametrize("kind", KINDS)
-def test_cached_and_uncached_inference_agree(kind):
-    cfg = tiny(kind)
+def test_cached_and_uncached_inference_agree(kind, extra):
+    cfg = tiny(kind, **extra)
     p = make_policy(cfg).eval()
     m = _mask(cfg, 10, 20) if p.uses_mask else None
     p.reset("pick red soda can", m, lang=LANG)
@@ -167,9 +171,10 @@ def test_cached_and_uncached_inference_agree(kind):
         assert term == term2 and a.shape == (7,)
 
 
+@pytest.mark.parametrize("extra", [{}, TOKENS], ids=["plain", "extra-tokens"])
 @pytest.mark.parametrize("kind", KINDS)
-def test_save_load_gives_identical_outputs(kind, tmp_path):
-    cfg = tiny(kind)
+def test_save_load_gives_identical_outputs(kind, extra, tmp_path):
+    cfg = tiny(kind, **extra)
     p = make_policy(cfg).eval()
     save_policy(p, tmp_path / "ck", {"command": "test"})
     q = load_policy(tmp_path / "ck")
@@ -337,3 +342,37 @@ def test_proprio_bands_resolve_millimetres_and_default_to_the_raw_numbers():
     cfg = tiny("moo", gripper_token=True, proprio_bands=6)
     pol = make_policy(cfg)
     assert pol.proprio.in_features == 56 and torch.isfinite(pol(batch(cfg))["loss"])
+
+
+def test_gripper_crop_reads_full_resolution_pixels_around_the_gripper():
+    """crop_at returns the image's own pixels around a centre (one per pixel, zeros past the
+    border); the crop token is centred where the camera sees the gripper, and a policy built with it
+    trains (test_cached_and_uncached_inference_agree and test_save_load_gives_identical_outputs run
+    it too); sizes that are not a multiple of 8 are refused."""
+    from openmoo.camera import project
+    from openmoo.policy.base import crop_at, gripper_xy
+
+    s = 32
+    img = torch.arange(s * s, dtype=torch.float32).view(1, 1, s, s)
+    centre = torch.tensor([[13.0, 20.0]]) / (s - 1) * 2 - 1  # column 13, row 20 (a pixel centre)
+    crop = crop_at(img, centre, 8)
+    assert crop.shape == (1, 1, 8, 8)
+    # an even crop is centred between pixels: bilinear halves of columns 9..17 x rows 16..24
+    expected = (img[0, 0, 16:24, 9:17] + img[0, 0, 16:24, 10:18] + img[0, 0, 17:25, 9:17] + img[0, 0, 17:25, 10:18]) / 4
+    np.testing.assert_allclose(crop[0, 0].numpy(), expected.numpy(), atol=1e-3)
+    edge = crop_at(img, torch.tensor([[-1.0, -1.0]]), 8)  # centred on the top-left pixel: half the crop is outside
+    assert float(edge[0, 0, :3].abs().sum()) == 0 and float(edge[0, 0, 4:, 4:].abs().min()) > 0
+    tcp = np.array([[0.05, 0.02, 0.10]])
+    proprio = torch.zeros(1, 8)
+    proprio[:, :3] = torch.as_tensor(tcp, dtype=torch.float32)
+    np.testing.assert_allclose(gripper_xy(proprio, 64).numpy(), (project(tcp, 64) - 0.5) / 63 * 2 - 1, atol=1e-5)
+    for bad in (4, 12, 64):
+        with pytest.raises(ValueError, match="gripper_crop"):
+            tiny("moo", gripper_crop=bad)
+    for kind in ("moo", "rt1"):
+        cfg = tiny(kind, gripper_token=True, gripper_crop=16)
+        pol = make_policy(cfg)
+        assert pol.frame_tokens == make_policy(tiny(kind, gripper_token=True)).frame_tokens + 1
+        assert pol.crop_encoder.body[0].in_channels == (4 if kind == "moo" else 3)  # RGB, + the mask for MOO
+        assert torch.isfinite(pol(batch(cfg))["loss"])
+    assert PolicyConfig().gripper_crop == 0

@@ -26,7 +26,8 @@ def _train_cmd(data, out, *extra):
 @pytest.mark.parametrize("kind", ["moo", "rt1", "vima_like"])
 def test_train_writes_checkpoint_metrics_and_resumes(data, tmp_path, kind):
     out = tmp_path / kind
-    chunk = ["--chunk", "2", "--proprio-bands", "2"] if kind == "moo" else []  # MOO also with action chunking, Fourier proprio
+    # MOO also with action chunking, Fourier proprio and the gripper crop
+    chunk = ["--chunk", "2", "--proprio-bands", "2", "--gripper-crop", "16"] if kind == "moo" else []
     subprocess.run(_train_cmd(data, out, "--policy", kind, "--augment", "--detector", "oracle", *chunk), check=True, capture_output=True)
     meta = json.loads((out / "config.json").read_text())
     assert meta["steps"] == 4 and meta["config"]["kind"] == kind and meta["dataset_episodes"] == 3
@@ -34,10 +35,11 @@ def test_train_writes_checkpoint_metrics_and_resumes(data, tmp_path, kind):
     assert [int(r["step"]) for r in rows] == [2, 4] and all(float(r["loss"]) > 0 for r in rows)
     p = load_policy(out)
     assert p.config.history == 2 and p.config.chunk == (2 if kind == "moo" else 1)
-    assert p.config.proprio_bands == (2 if kind == "moo" else 0)
+    assert p.config.proprio_bands == (2 if kind == "moo" else 0) and p.config.gripper_crop == (16 if kind == "moo" else 0)
     if kind == "moo":  # a model flag that contradicts the run is refused on --resume, naming it
-        r = subprocess.run(_train_cmd(data, out, "--resume", "--detector", "oracle", "--proprio-bands", "3"), capture_output=True, text=True)
-        assert r.returncode != 0 and "--proprio-bands 3 (the run has 2)" in r.stderr
+        r = subprocess.run(_train_cmd(data, out, "--resume", "--detector", "oracle", "--proprio-bands", "3", "--gripper-crop", "8"),
+                           capture_output=True, text=True)
+        assert r.returncode != 0 and "--proprio-bands 3 (the run has 2)" in r.stderr and "--gripper-crop 8 (the run has 16)" in r.stderr
     subprocess.run(_train_cmd(data, out, "--policy", kind, "--resume", "--detector", "oracle") + ["--steps", "6"], check=True, capture_output=True)
     resumed = json.loads((out / "config.json").read_text())
     assert resumed["steps"] == 6 and resumed["train_seconds"] > meta["train_seconds"] >= meta["train_seconds_this_run"]

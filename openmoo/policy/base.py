@@ -26,7 +26,7 @@ from torch import nn
 
 from openmoo.instruction import Instruction, parse
 from openmoo.mask import VALUES as MASK_VALUES
-from openmoo.policy.blocks import ActionHead, FiLMEfficientNet, FrameTransformer, TokenLearner, TransformerSpec, coord_channels
+from openmoo.policy.blocks import ActionHead, CropEncoder, FiLMEfficientNet, FrameTransformer, TokenLearner, TransformerSpec, coord_channels
 from openmoo.policy.tokenizer import ACTION_DIMS, BINS, ActionTokenizer
 from openmoo.text import DIM as LANG_DIM
 
@@ -56,6 +56,10 @@ class PolicyConfig:
     # one more token per frame: the gripper projected into the image (the camera is fixed and known),
     # its offset to each mask dot, and the features pooled where it is (see gripper_readout)
     gripper_token: bool = False
+    # > 0: one more token per frame, a small CNN over a gripper_crop x gripper_crop pixel crop of the
+    # full-resolution frame (and mask) centred on the gripper's projected pixel: the encoder sees the
+    # frame at image_size / downsample, where a centimetre is about a pixel (see crop_at)
+    gripper_crop: int = 0
     mask_dilation: int = 5  # the mask's dots are max-pooled to this size before the first conv
     # the encoder's last feature map gets pixel-coordinate channels before TokenLearner, so tokens
     # carry where they looked (all kinds)
@@ -84,6 +88,8 @@ class PolicyConfig:
             raise ValueError("history and tokens must be >= 1, stages in 1..7")
         if self.chunk < 1 or not self.ensemble_decay >= 0:
             raise ValueError(f"chunk must be >= 1 and ensemble_decay >= 0, got {self.chunk} and {self.ensemble_decay}")
+        if self.gripper_crop and (self.gripper_crop < 8 or self.gripper_crop % 8 or self.gripper_crop > self.image_size):
+            raise ValueError(f"gripper_crop must be 0 or a multiple of 8 from 8 to image_size, got {self.gripper_crop}")
         if self.transformer.width % self.transformer.heads:
             raise ValueError("transformer width must be divisible by heads")
 
@@ -137,12 +143,10 @@ def proprio_features(proprio: torch.Tensor, bands: int) -> torch.Tensor:
     return torch.cat([proprio, torch.sin(x).flatten(1), torch.cos(x).flatten(1)], 1)
 
 
-def gripper_readout(proprio: torch.Tensor, mask: torch.Tensor | None, feats: torch.Tensor, image_size: int) -> torch.Tensor:
-    """Where the gripper is in the image, and where the mask's dots are from it.
-
-    proprio (N, 8) (TCP position first), mask (N, H, W) or None, feats (N, C, h, w) ->
-    (N, C + 2 + 3 * 2): features sampled at the gripper's pixel, its x, y in [-1, 1] (the mask
-    readout's coordinates), and per dot its offset (dx, dy) from the gripper and its presence."""
+def gripper_xy(proprio: torch.Tensor, image_size: int) -> torch.Tensor:
+    """(N, 8) proprioception (TCP position first) -> (N, 2): the gripper's pixel through the fixed
+    camera, as x, y in [-1, 1] over pixel centres (the coordinates of mask_readout and of
+    ``grid_sample(..., align_corners=True)``), clamped to [-1.5, 1.5]."""
     from openmoo.camera import projection
 
     rot, pos, f = projection(image_size)
@@ -151,8 +155,17 @@ def gripper_readout(proprio: torch.Tensor, mask: torch.Tensor | None, feats: tor
     depth = c[:, 2].clamp(min=1e-3)
     u = image_size / 2 + f * c[:, 0] / depth
     v = image_size / 2 - f * c[:, 1] / depth
-    xy = torch.stack([(u - 0.5) / (image_size - 1), (v - 0.5) / (image_size - 1)], 1) * 2 - 1  # pixel centres -> [-1, 1]
-    xy = xy.clamp(-1.5, 1.5)
+    xy = torch.stack([(u - 0.5) / (image_size - 1), (v - 0.5) / (image_size - 1)], 1) * 2 - 1
+    return xy.clamp(-1.5, 1.5)
+
+
+def gripper_readout(proprio: torch.Tensor, mask: torch.Tensor | None, feats: torch.Tensor, image_size: int) -> torch.Tensor:
+    """Where the gripper is in the image, and where the mask's dots are from it.
+
+    proprio (N, 8) (TCP position first), mask (N, H, W) or None, feats (N, C, h, w) ->
+    (N, C + 2 + 3 * 2): features sampled at the gripper's pixel, its x, y in [-1, 1] (the mask
+    readout's coordinates), and per dot its offset (dx, dy) from the gripper and its presence."""
+    xy = gripper_xy(proprio, image_size)
     at = F.grid_sample(feats, xy.to(feats.dtype)[:, None, None], align_corners=True)[:, :, 0, 0]  # (N, C)
     parts = [at, xy.to(feats.dtype)]
     dots = mask_readout(mask)[..., -3:] if mask is not None else torch.zeros(len(proprio), len(MASK_VALUES), 3, device=proprio.device)
@@ -160,6 +173,17 @@ def gripper_readout(proprio: torch.Tensor, mask: torch.Tensor | None, feats: tor
         present = dots[:, k, 2:3].to(feats.dtype)
         parts += [(dots[:, k, :2].to(feats.dtype) - parts[1]) * present, present]
     return torch.cat(parts, 1)
+
+
+def crop_at(image: torch.Tensor, xy: torch.Tensor, size: int) -> torch.Tensor:
+    """image (N, C, H, W), xy (N, 2) centres in [-1, 1] over pixel centres -> (N, C, size, size):
+    the image's own pixels around each centre, one output pixel per input pixel (bilinear at a
+    fractional centre), zeros beyond the border."""
+    n, _, h, w = image.shape
+    steps = torch.arange(size, dtype=image.dtype, device=image.device) - (size - 1) / 2
+    gy, gx = torch.meshgrid(steps * 2 / (h - 1), steps * 2 / (w - 1), indexing="ij")
+    grid = xy.to(image.dtype)[:, None, None, :] + torch.stack([gx, gy], -1)[None]
+    return F.grid_sample(image, grid, align_corners=True, padding_mode="zeros")
 
 
 class TokenPolicy(nn.Module):
@@ -182,8 +206,9 @@ class TokenPolicy(nn.Module):
         self.mask_proj = nn.Linear(feat_ch + 3, d) if self.frame_mask_tokens else None
         self.proprio = nn.Linear(8 + 8 * c.proprio_bands, d) if c.use_proprio else None
         self.gripper_proj = nn.Linear(feat_ch + 2 + 3 * len(MASK_VALUES), d) if c.gripper_token else None
+        self.crop_encoder = CropEncoder(in_ch - 2, c.gripper_crop, d) if c.gripper_crop else None  # RGB (+ mask), no coords
         self.frame_tokens = (c.tokens + (len(MASK_VALUES) if self.frame_mask_tokens else 0) + (1 if c.use_proprio else 0)
-                             + (1 if c.gripper_token else 0))
+                             + (1 if c.gripper_token else 0) + (1 if c.gripper_crop else 0))
         self.transformer = FrameTransformer(c.transformer, c.history, self.frame_tokens, cross_attention=self.cross_attention)
         self.head = ActionHead(d, ACTION_DIMS, c.bins, c.chunk)
         self.tokenizer = ActionTokenizer(bins=c.bins)
@@ -202,23 +227,25 @@ class TokenPolicy(nn.Module):
         return None
 
     # ---------------------------------------------------------------- encoding
-    def _image_input(self, rgb: torch.Tensor, mask: torch.Tensor | None) -> torch.Tensor:
-        """rgb (N, H, W, 3) uint8, mask (N, H, W) float -> (N, C_in, H, W) float."""
+    def _image_input(self, rgb: torch.Tensor, mask: torch.Tensor | None) -> tuple[torch.Tensor, torch.Tensor]:
+        """rgb (N, H, W, 3) uint8, mask (N, H, W) float -> the encoder's input (N, C_in, H/k, W/k)
+        (k = ``downsample``; RGB, pixel coordinates, mask) and the full-resolution (N, 3 [+ 1], H, W)
+        RGB (+ dilated mask) that the gripper crop reads."""
         n, h, w, _ = rgb.shape
         s = self.config.image_size
         if (h, w) != (s, s):
             raise ValueError(f"images must be {s}x{s} (this policy's image_size), got {h}x{w}")
-        x = (rgb.permute(0, 3, 1, 2).float() / 255.0 - self.rgb_mean) / self.rgb_std
-        k = self.config.downsample
-        if k > 1:
-            x = F.avg_pool2d(x, k)
-        parts = [x, coord_channels(n, h // k, w // k, x.device, x.dtype)]
+        full = [(rgb.permute(0, 3, 1, 2).float() / 255.0 - self.rgb_mean) / self.rgb_std]
         if self.uses_mask and self.mask_in_image:
             if mask is None:
                 raise ValueError(f"a {self.config.kind} policy needs an object mask")
-            m = self.dilate(mask)[:, None]
-            parts.append(F.max_pool2d(m, k) if k > 1 else m)  # a dot survives downsampling
-        return torch.cat(parts, 1)
+            full.append(self.dilate(mask)[:, None])
+        k = self.config.downsample
+        x = full[0] if k == 1 else F.avg_pool2d(full[0], k)
+        parts = [x, coord_channels(n, h // k, w // k, x.device, x.dtype)]
+        if len(full) > 1:
+            parts.append(F.max_pool2d(full[1], k) if k > 1 else full[1])  # a dot survives downsampling
+        return torch.cat(parts, 1), torch.cat(full, 1)
 
     def dilate(self, mask: torch.Tensor) -> torch.Tensor:
         k = self.config.mask_dilation
@@ -226,7 +253,8 @@ class TokenPolicy(nn.Module):
 
     def encode(self, rgb: torch.Tensor, mask: torch.Tensor | None, lang: torch.Tensor, proprio: torch.Tensor | None) -> torch.Tensor:
         """One token set per frame: (N, H, W, 3) -> (N, S', D). N frames, each with its mask and lang row."""
-        feats = self.encoder(self._image_input(rgb, mask), lang)
+        x, full = self._image_input(rgb, mask)
+        feats = self.encoder(x, lang)
         n, _, h, w = feats.shape
         if self.config.feature_coords:
             feats = torch.cat([feats, coord_channels(n, h, w, feats.device, feats.dtype)], 1)
@@ -237,6 +265,9 @@ class TokenPolicy(nn.Module):
             tok = torch.cat([tok, self.proprio(proprio_features(proprio, self.config.proprio_bands))[:, None]], 1)
         if self.gripper_proj is not None:
             tok = torch.cat([tok, self.gripper_proj(gripper_readout(proprio, mask, feats, self.config.image_size))[:, None]], 1)
+        if self.crop_encoder is not None:
+            crop = crop_at(full, gripper_xy(proprio, self.config.image_size), self.config.gripper_crop)
+            tok = torch.cat([tok, self.crop_encoder(crop)[:, None]], 1)
         return tok
 
     def logits(self, tokens: torch.Tensor, memory: torch.Tensor | None) -> tuple[torch.Tensor, torch.Tensor]:

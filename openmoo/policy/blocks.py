@@ -125,6 +125,25 @@ class TokenLearner(nn.Module):
         return torch.einsum("nsp,ncp->nsc", w, x.flatten(2))
 
 
+class CropEncoder(nn.Module):
+    """A small CNN over a crop (the gripper's surroundings at full resolution): one stride-1 and
+    three stride-2 convolutions, the S/8 x S/8 grid flattened so the token keeps where in the crop
+    each feature is. (N, C, S, S) -> (N, D)."""
+
+    def __init__(self, in_channels: int, size: int, out: int, width: int = 32):
+        super().__init__()
+        layers: list[nn.Module] = []
+        cin = in_channels
+        for cout, stride in ((width, 1), (width, 2), (2 * width, 2), (2 * width, 2)):
+            layers += [nn.Conv2d(cin, cout, 3, stride, 1, bias=False), nn.BatchNorm2d(cout), nn.SiLU()]
+            cin = cout
+        self.body = nn.Sequential(*layers)
+        self.out = nn.Linear(cin * (size // 8) ** 2, out)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.out(self.body(x).flatten(1))
+
+
 def coord_channels(n: int, h: int, w: int, device, dtype) -> torch.Tensor:
     """Pixel-coordinate channels in [-1, 1] (CoordConv), (n, 2, h, w)."""
     ys = torch.linspace(-1, 1, h, device=device, dtype=dtype)
