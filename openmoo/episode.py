@@ -114,10 +114,25 @@ class SpatialQuery:
     """A description that several objects may match plus which of them (an
     :class:`openmoo.freeform.Reference`: "the soda can on the left"): :func:`ground` asks the detector
     for every box of ``description`` (and of the reference's anchors), keeps distinct ones and lets
-    :func:`openmoo.spatial.resolve` choose one (or say why none: the episode then does not start)."""
+    :func:`openmoo.spatial.resolve` choose one (or say why none: the episode then does not start).
+
+    Catalog expansion: where the catalog is known, ``names`` holds the catalog names the description
+    matches ("red soda can", "blue soda can", ...; :func:`openmoo.spatial_scenes.spatial_query` fills
+    it) and ``anchor_names`` the same for each anchor description. The detector, which finds an object
+    by its own name far more often than by a bare noun, is then asked those names too (in the same
+    call), and the candidates are the distinct union of each name's best box and the description's
+    boxes above the detector's normal found threshold; an anchor is the best-scored box of its
+    description and its names. Objects outside the catalog (a user's new category) have no names:
+    they rely on the bare description alone, exactly as without expansion."""
 
     description: str
     reference: object  # openmoo.freeform.Reference (duck-typed: kind, ordinal, anchors, phrase)
+    names: tuple[str, ...] = ()  # catalog names ``description`` matches (other than itself); () = no expansion
+    anchor_names: tuple[tuple[str, ...], ...] = ()  # the same per anchor of ``reference`` (() = none for any)
+
+    def __post_init__(self):
+        if self.anchor_names and len(self.anchor_names) != len(self.reference.anchors):
+            raise ValueError(f"SpatialQuery: {len(self.anchor_names)} anchor_names for {len(self.reference.anchors)} anchors")
 
 
 Query = str | ImageQuery | Click | SpatialQuery | None
@@ -268,6 +283,11 @@ def ground(detector: str, rgb: np.ndarray, queries: list[Query], seg: np.ndarray
 
 def ranked_boxes(detector, rgb: np.ndarray, descriptions: list[str], top_k: int = SPATIAL_TOP_K) -> list[list]:
     """Every box the detector ranks for each description (best first; up to ``top_k``), in one call."""
+    return [[b for b, _ in r] for r in ranked_detections(detector, rgb, descriptions, top_k)]
+
+
+def ranked_detections(detector, rgb: np.ndarray, descriptions: list[str], top_k: int = SPATIAL_TOP_K) -> list[list]:
+    """:func:`ranked_boxes` with each box's score: a list of (box, score) per description, in one call."""
     from openmoo.detect import check_image, get_detector
     from openmoo.instruction import detector_prompt
 
@@ -278,41 +298,76 @@ def ranked_boxes(detector, rgb: np.ndarray, descriptions: list[str], top_k: int 
     # the shipped miniowl's found / not-found threshold (0) misses instances a bare noun matches less well
     kw = {"threshold": SPATIAL_MINIOWL_THRESHOLD} if detector == "miniowl" else {}
     results = det.detect(check_image(rgb), [detector_prompt(d) for d in descriptions], top_k=top_k, **kw)
-    return [[d.box_xyxy for d in r.detections] for r in results]
+    return [[(d.box_xyxy, float(d.score)) for d in r.detections] for r in results]
 
 
 # miniowl's logit threshold for the boxes a spatial reference chooses among: a bare noun ("soda can")
 # scores the category's instances lower than their own names; on 70 bench scenes threshold 0 resolved
-# 48 %, -1.5 66 %, -3 77 % (python -m openmoo.spatial_scenes --bench)
+# 48 %, -1.5 66 %, -3 77 % (python -m openmoo.spatial_scenes --bench). Without catalog names it is
+# the bare description's threshold; with them (SpatialQuery.names) the names' best boxes are kept
+# down to it.
 SPATIAL_MINIOWL_THRESHOLD = -3.0
+# with catalog names, the bare description keeps only the boxes miniowl calls found (its normal
+# threshold, logit 0): its boxes below that added more false candidates than instances on the bench
+# (198 scenes: 85.9 % with them at -3, 91.9 % at 0, 93.4 % with none; see the README)
+SPATIAL_EXPANDED_MINIOWL_THRESHOLD = 0.0
+
+
+def _found_score(detector) -> float:
+    """The score above which a bare description's box counts where catalog names are asked too: for
+    miniowl (asked down to SPATIAL_MINIOWL_THRESHOLD) its normal found threshold; any other detector
+    was asked at its own threshold, so every box it returned."""
+    return float(1.0 / (1.0 + np.exp(-SPATIAL_EXPANDED_MINIOWL_THRESHOLD))) if detector == "miniowl" else -np.inf
+
+
+def _candidates(q: SpatialQuery, ranked: dict, found: float) -> list:
+    """The distinct boxes ``q``'s reference chooses among. Without catalog names: every ranked box of
+    the bare description (as before expansion). With them: the best box of each name and the bare
+    description's boxes scored above ``found``, best score first, so that where two overlap (one
+    object) the box kept is the one the detector scored highest (mostly the object's own name's)."""
+    from openmoo.spatial import distinct
+
+    if not q.names:
+        return distinct([b for b, _ in ranked[q.description]])
+    pool = [d for d in ranked[q.description] if d[1] > found] + [ranked[n][0] for n in q.names if ranked[n]]
+    return distinct([b for b, _ in sorted(pool, key=lambda d: -d[1])])
+
+
+def _anchor_box(ranked: dict, anchor: str, names: tuple[str, ...]):
+    """An anchor's box: the best-scored of its description's and its catalog names' best boxes (None: not found)."""
+    tops = [ranked[t][0] for t in (anchor, *names) if ranked[t]]
+    return max(tops, key=lambda d: d[1])[0] if tops else None
 
 
 def _ground_spatial(detector, rgb: np.ndarray, queries: list[Query]) -> list:
     """Descriptions, exemplars and spatial queries: every description's ranked boxes in one detector
-    call, distinct instances kept, each reference resolved ("other" last: it excludes the box chosen
-    for the instruction's other object). Raises SpatialError when a reference cannot be satisfied."""
-    from openmoo.spatial import distinct, resolve
+    call (with a spatial query's catalog names, where it has them: :class:`SpatialQuery`), distinct
+    instances kept, each reference resolved ("other" last: it excludes the box chosen for the
+    instruction's other object). Raises SpatialError when a reference cannot be satisfied."""
+    from openmoo.spatial import resolve
 
     if any(isinstance(q, ImageQuery) for q in queries):
         raise ValueError("a spatial reference and an image query in one episode: give the objects as text")
     texts: list[str] = []
     for q in queries:
         if isinstance(q, SpatialQuery):
-            texts += [q.description, *q.reference.anchors]
+            texts += [q.description, *q.names, *q.reference.anchors, *(n for ns in q.anchor_names for n in ns)]
         elif isinstance(q, str):
             texts.append(q)
     texts = list(dict.fromkeys(texts))
-    ranked = dict(zip(texts, ranked_boxes(detector, rgb, texts)))
+    ranked = dict(zip(texts, ranked_detections(detector, rgb, texts)))
+    found = _found_score(detector)
     h, w = rgb.shape[:2]
     boxes: list = [None] * len(queries)
     order = sorted(range(len(queries)), key=lambda k: isinstance(queries[k], SpatialQuery) and queries[k].reference.kind == "other")
     for k in order:
         q = queries[k]
         if isinstance(q, str):
-            boxes[k] = ranked[q][0] if ranked[q] else None
+            boxes[k] = ranked[q][0][0] if ranked[q] else None
         elif isinstance(q, SpatialQuery):
-            cands = distinct(ranked[q.description])
-            anchors = [ranked[a][0] if ranked[a] else None for a in q.reference.anchors]
+            cands = _candidates(q, ranked, found)
+            anchor_names = q.anchor_names or ((),) * len(q.reference.anchors)
+            anchors = [_anchor_box(ranked, a, ns) for a, ns in zip(q.reference.anchors, anchor_names)]
             exclude = next((boxes[j] for j in range(len(queries)) if j != k and boxes[j] is not None), None)
             boxes[k] = cands[resolve(q.reference, cands, (w, h), anchors=anchors, exclude=exclude, name=q.description)]
     return boxes

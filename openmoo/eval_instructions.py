@@ -22,8 +22,8 @@ objects of its category stand around it. Two arms run in that scene:
 ``free-form``    what the parser made of the free text, exactly as `moo run` would run it (a noun
                  that names one catalog category replaced by it, openmoo.catalog_nouns): a plain
                  reading through the scene's own descriptions, a spatial one as
-                 :class:`~openmoo.episode.SpatialQuery` (every box of the bare description, the
-                 resolver chooses). A refusal, or a reading that differs from the expected one (skill,
+                 :class:`~openmoo.episode.SpatialQuery` (the boxes of the bare description and of
+                 the catalog names it matches, the resolver chooses). A refusal, or a reading that differs from the expected one (skill,
                  objects or references), is a failed episode that is not run ("refused: ...",
                  "misparsed: ...").
 ``unambiguous``  the control: the scene's own canonical instruction, i.e. every object by its full
@@ -267,13 +267,15 @@ def _scene(want: Understood, seed: int):
     return env, episode_seed, options
 
 
-def _free_form_queries(got: Understood) -> list | None:
-    """What `moo run` tells the detector for this reading (None: the scene's descriptions)."""
-    from openmoo.episode import SpatialQuery
+def _free_form_queries(got: Understood, catalog=None) -> list | None:
+    """What `moo run` tells the detector for this reading (None: the scene's descriptions): a spatial
+    reading with the catalog names of its descriptions (openmoo.spatial_scenes.spatial_query; none
+    where ``catalog`` is None)."""
+    from openmoo.spatial_scenes import spatial_query
 
     if not any(got.references):
         return None
-    return [d if r is None else SpatialQuery(d, r) for d, r in zip(got.objects, got.references)]
+    return [d if r is None else spatial_query(catalog, d, r) for d, r in zip(got.objects, got.references)]
 
 
 def _run_job(job: Job) -> list[dict]:
@@ -296,7 +298,7 @@ def _run_job(job: Job) -> list[dict]:
             why = f"refused: {line.why}" if line.got is None else f"misparsed: {line.got.described}"
             recs.append(rec | {"ran": False, "told": line.text, "success": False, "reason": why})
             continue
-        _STATE["told"].queries = _free_form_queries(line.got) if arm == "free-form" else None
+        _STATE["told"].queries = _free_form_queries(line.got, _STATE["catalog"]) if arm == "free-form" else None
         first = _FirstPositions()
         t0 = time.perf_counter()
         r = run_episode(env, agent, episode_seed, options, on_step=first)

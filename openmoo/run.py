@@ -123,14 +123,15 @@ def _record(r, policy: str, seed: int, detector: str, queries: list | None, reco
 def _run_spatial(u, catalog, policy, detector, seed, variant, video, video_size, image_queries, clicks, distractors) -> dict:
     """An instruction with spatial references: its scene holds more objects matching each referenced
     description (openmoo.spatial_scenes), laid out so the reference means instruction object 0 (or
-    1); the policy's detector is asked for every box of the bare description and the resolver chooses
+    1); the policy's detector is asked for every box of the bare description and for the catalog
+    names it matches (catalog expansion: openmoo.spatial_scenes.spatial_query; a description no
+    catalog object matches relies on the bare words alone) and the resolver chooses
     (openmoo.spatial), so the mask's dot is at the object the words mean."""
-    from openmoo.episode import SpatialQuery
-    from openmoo.spatial_scenes import build
+    from openmoo.spatial_scenes import build, spatial_query
 
     if image_queries or clicks or distractors:
         raise ValueError("a spatial reference says which object in words: give no --image-query, --click or --scene-objects")
-    queries = [d if r is None else SpatialQuery(d, r) for d, r in zip(u.objects, u.references)]
+    queries = [d if r is None else spatial_query(catalog, d, r) for d, r in zip(u.objects, u.references)]
     agent = make_agent(policy, detector, fixed_queries(queries))
     env = TabletopEnv(skill=u.skill, split="train", variant=variant, catalog=catalog, image_size=agent.image_size)
     episode_seed, options, _ = build(env, u.skill, u.objects, u.references, seed)

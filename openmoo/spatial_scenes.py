@@ -2,6 +2,7 @@
 measurement of the spatial resolver with the detector in the loop.
 
     python -m openmoo.spatial_scenes --bench --scenes 200      # share of references resolved to the right object
+    python -m openmoo.spatial_scenes --bench --scenes 200 --bare   # the same, the bare descriptions only (no catalog names)
 
 A scene for a reference ("pick the soda can on the left") holds the target and one or two more
 objects matching its bare description (other catalog objects of its category: "soda can" -> red,
@@ -51,6 +52,33 @@ def matching(catalog: Catalog, description: str) -> list[ObjectSpec]:
     if not found:
         catalog.get(d)  # raises, with the closest names
     return found
+
+
+def catalog_names(catalog: Catalog, description: str) -> tuple[str, ...]:
+    """The names of the catalog objects a bare description matches (:func:`matching`), for the
+    detector to be asked too (catalog expansion, :class:`openmoo.episode.SpatialQuery`): () where the
+    description is itself one object's id or name (its copies have no other name) or matches no
+    catalog object (a user's new category: the bare description is all there is)."""
+    d = " ".join(description.lower().split())
+    try:
+        found = matching(catalog, description)
+    except CatalogError:
+        return ()
+    if any(d in (o.id, o.name) for o in found):
+        return ()
+    return tuple(dict.fromkeys(o.name for o in found))
+
+
+def spatial_query(catalog: Catalog | None, description: str, reference):
+    """The :class:`openmoo.episode.SpatialQuery` for ``description`` and ``reference``, with the
+    catalog names it and each anchor match (:func:`catalog_names`); ``catalog`` None: none (the bare
+    descriptions only)."""
+    from openmoo.episode import SpatialQuery
+
+    if catalog is None:
+        return SpatialQuery(description, reference)
+    anchors = tuple(catalog_names(catalog, a) for a in reference.anchors)
+    return SpatialQuery(description, reference, catalog_names(catalog, description), anchors if any(anchors) else ())
 
 
 def _pick(rng: np.random.Generator, pool: list[ObjectSpec]) -> ObjectSpec:
@@ -328,12 +356,15 @@ def categories(catalog: Catalog) -> list[tuple[str, list[ObjectSpec]]]:
     return out
 
 
-def bench(scenes: int = 200, detector: str = "miniowl", seed: int = BENCH_SEED, progress: bool = True) -> dict:
+def bench(scenes: int = 200, detector: str = "miniowl", seed: int = BENCH_SEED, progress: bool = True, expand: bool = True) -> dict:
     """Over ``scenes`` generated pick scenes (the kinds in turn, a category drawn per scene), the share
     of references the resolver, fed the detector's boxes of the first frame, resolves to the right
-    object (the one whose ground-truth box the chosen box overlaps most)."""
+    object (the one whose ground-truth box the chosen box overlaps most). ``expand``: the detector is
+    asked the catalog names of the bare description and anchors too (:func:`spatial_query`), as
+    `moo run` does; False: the bare descriptions only. The scenes are built from catalog objects, so
+    expansion names every object in them: it cannot show how objects outside the catalog fare."""
     from openmoo.detect import boxes_from_segmentation
-    from openmoo.episode import SpatialQuery, ground
+    from openmoo.episode import ground
     from openmoo.spatial import SpatialError, iou
 
     env = TabletopEnv(skill="pick")
@@ -352,7 +383,7 @@ def bench(scenes: int = 200, detector: str = "miniowl", seed: int = BENCH_SEED, 
         seg = obs["seg"]
         gt = boxes_from_segmentation(seg, list(range(len(env.episode.objects))))
         try:
-            box = ground(detector, obs["rgb"], [SpatialQuery(noun, ref)])[0]
+            box = ground(detector, obs["rgb"], [spatial_query(env.catalog if expand else None, noun, ref)])[0]
             chosen = int(np.argmax([0.0 if g is None else iou(box, g) for g in gt]))
             result = "right" if chosen == 0 else "wrong"
         except SpatialError as e:
@@ -372,11 +403,12 @@ def bench(scenes: int = 200, detector: str = "miniowl", seed: int = BENCH_SEED, 
     right = sum(r["result"] == "right" for r in scored)
     return {"scenes": len(scored), "no_scene": len(rows) - len(scored), "right": right,
             "accuracy": right / len(scored) if scored else 0.0, "per_kind": per_kind, "detector": detector if isinstance(detector, str) else detector.name, "seed": seed,
-            "rows": rows, "seconds": round(time.time() - t0, 1)}
+            "expand": expand, "rows": rows, "seconds": round(time.time() - t0, 1)}
 
 
 def format_bench(r: dict) -> str:
-    lines = [f"spatial references, {r['detector']} on the first frame: {r['right']}/{r['scenes']} resolved to the right object "
+    how = "with catalog names" if r.get("expand", True) else "bare descriptions only"
+    lines = [f"spatial references, {r['detector']} on the first frame ({how}): {r['right']}/{r['scenes']} resolved to the right object "
              f"({100 * r['accuracy']:.1f} %), {r['no_scene']} scenes could not be built, {r['seconds']} s"]
     for kind, c in r["per_kind"].items():
         lines.append(f"  {kind:8s} {c['right']:3d}/{c['n']:3d} right, {c['wrong']} wrong, {c['refused']} refused")
@@ -391,11 +423,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--scenes", type=int, default=200)
     p.add_argument("--detector", default="miniowl")
     p.add_argument("--seed", type=int, default=BENCH_SEED)
+    p.add_argument("--bare", action="store_true", help="ask the detector the bare descriptions only (no catalog names)")
     args = p.parse_args(argv)
     if not args.bench:
         p.print_help()
         return 2
-    print(format_bench(bench(args.scenes, args.detector, args.seed)))
+    print(format_bench(bench(args.scenes, args.detector, args.seed, expand=not args.bare)))
     return 0
 
 
