@@ -281,13 +281,9 @@ def ground(detector: str, rgb: np.ndarray, queries: list[Query], seg: np.ndarray
     return [None if q is None else next(found) for q in queries]
 
 
-def ranked_boxes(detector, rgb: np.ndarray, descriptions: list[str], top_k: int = SPATIAL_TOP_K) -> list[list]:
-    """Every box the detector ranks for each description (best first; up to ``top_k``), in one call."""
-    return [[b for b, _ in r] for r in ranked_detections(detector, rgb, descriptions, top_k)]
-
-
 def ranked_detections(detector, rgb: np.ndarray, descriptions: list[str], top_k: int = SPATIAL_TOP_K) -> list[list]:
-    """:func:`ranked_boxes` with each box's score: a list of (box, score) per description, in one call."""
+    """Every box the detector ranks for each description with its score, (box, score) best first, up
+    to ``top_k`` per description, in one call."""
     from openmoo.detect import check_image, get_detector
     from openmoo.instruction import detector_prompt
 

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from openmoo.detect.base import Detection, QueryResult
-from openmoo.episode import SpatialQuery, ground, ranked_boxes
+from openmoo.episode import SpatialQuery, ground, ranked_detections
 from openmoo.freeform import Reference
 from openmoo.spatial import distinct, resolve
 
@@ -68,8 +68,8 @@ def test_without_names_it_is_exactly_the_old_grounding():
     table = {"soda can": [(MID, 0.9), ((MID[0] + 1, MID[1], MID[2] + 1, MID[3]), 0.8), (RIGHT, 0.3), (LEFT, 0.1)],
              "bowl": [(BOWL, 0.2)]}
     for ref in (Reference("left"), Reference("left", 2), Reference("right"), Reference("near", 1, ("bowl",))):
-        old_cands = distinct(ranked_boxes(Fake(table), RGB, ["soda can"])[0])
-        anchors = [ranked_boxes(Fake(table), RGB, [a])[0][0] for a in ref.anchors]
+        old_cands = distinct([b for b, _ in ranked_detections(Fake(table), RGB, ["soda can"])[0]])
+        anchors = [ranked_detections(Fake(table), RGB, [a])[0][0][0] for a in ref.anchors]
         want = old_cands[resolve(ref, old_cands, (S, S), anchors=anchors, name="soda can")]
         assert ground(Fake(table), RGB, [SpatialQuery("soda can", ref)]) == [want]
         assert ground(Fake(table), RGB, [SpatialQuery("soda can", ref, (), ())]) == [want]

@@ -229,8 +229,8 @@ class TokenPolicy(nn.Module):
     # ---------------------------------------------------------------- encoding
     def _image_input(self, rgb: torch.Tensor, mask: torch.Tensor | None) -> tuple[torch.Tensor, torch.Tensor]:
         """rgb (N, H, W, 3) uint8, mask (N, H, W) float -> the encoder's input (N, C_in, H/k, W/k)
-        (k = ``downsample``; RGB, pixel coordinates, mask) and the full-resolution (N, 3 [+ 1], H, W)
-        RGB (+ dilated mask) that the gripper crop reads."""
+        (k = ``downsample``; RGB, pixel coordinates, mask) and, where the policy has a gripper crop,
+        the full-resolution (N, 3 [+ 1], H, W) RGB (+ dilated mask) it reads (else None)."""
         n, h, w, _ = rgb.shape
         s = self.config.image_size
         if (h, w) != (s, s):
@@ -245,7 +245,7 @@ class TokenPolicy(nn.Module):
         parts = [x, coord_channels(n, h // k, w // k, x.device, x.dtype)]
         if len(full) > 1:
             parts.append(F.max_pool2d(full[1], k) if k > 1 else full[1])  # a dot survives downsampling
-        return torch.cat(parts, 1), torch.cat(full, 1)
+        return torch.cat(parts, 1), torch.cat(full, 1) if self.crop_encoder is not None else None
 
     def dilate(self, mask: torch.Tensor) -> torch.Tensor:
         k = self.config.mask_dilation
