@@ -25,15 +25,16 @@ def _worker_init() -> None:
     os.environ.setdefault("LP_NUM_THREADS", "1")  # llvmpipe: one render thread per worker
 
 
-def _episode(task: tuple[str, str, int, float, float, float]) -> dict:
+def _episode(task: tuple[str, str, int, float, float, float, str]) -> dict:
     from openmoo.episode import ExpertAgent, run_episode
     from openmoo.sim.env import TabletopEnv
 
-    skill, split, seed, noise, noise_near, slope = task
+    skill, split, seed, noise, noise_near, slope, upright_yaw = task
     key = (skill, split)
     if key not in _ENVS:
         _ENVS[key] = TabletopEnv(skill=skill, split=split, segmentation=False)
-    r = run_episode(_ENVS[key], ExpertAgent(noise=noise, seed=seed, noise_near=noise_near, descent_slope=slope), seed)
+    r = run_episode(_ENVS[key], ExpertAgent(noise=noise, seed=seed, noise_near=noise_near, descent_slope=slope,
+                                                   upright_yaw=upright_yaw), seed)
     return {"skill": skill, "split": split, "seed": seed, "success": r.success, "reason": r.reason, "target": r.targets[0],
             "steps": r.steps, "failure": r.failure}
 
@@ -68,18 +69,18 @@ def step_speed(steps: int = 300, segmentation: bool = True, seed: int = 0) -> fl
 
 
 def bench_expert(episodes: int, workers: int, skills: list[str], splits: list[str], speed_steps: int = 300,
-                 noise: float = 0.0, noise_near: float = 0.0, descent_slope: float = 3.0) -> dict:
-    """``noise`` / ``noise_near``: the expert's execution noise away from / near objects, and
-    ``descent_slope`` its approach (:class:`openmoo.sim.expert.Expert`), to measure how the expert
-    does with them."""
+                 noise: float = 0.0, noise_near: float = 0.0, descent_slope: float = 3.0, upright_yaw: str = "nearest") -> dict:
+    """``noise`` / ``noise_near``: the expert's execution noise away from / near objects,
+    ``descent_slope`` its approach and ``upright_yaw`` its place-upright grasp
+    (:class:`openmoo.sim.expert.Expert`), to measure how the expert does with them."""
     from openmoo.sim.expert import Expert
 
-    Expert(noise=noise, noise_near=noise_near, descent_slope=descent_slope)  # a bad value fails here, before the speed runs and the workers
+    Expert(noise=noise, noise_near=noise_near, descent_slope=descent_slope, upright_yaw=upright_yaw)  # a bad value fails here, before the speed runs and the workers
     speed = {
         "steps_per_s_rgb_seg": step_speed(speed_steps, segmentation=True),
         "steps_per_s_rgb": step_speed(speed_steps, segmentation=False),
     }
-    tasks = [(sk, sp, BENCH_SEED + i, noise, noise_near, descent_slope) for sk in skills for sp in splits for i in range(episodes)]
+    tasks = [(sk, sp, BENCH_SEED + i, noise, noise_near, descent_slope, upright_yaw) for sk in skills for sp in splits for i in range(episodes)]
     results = []
     t0 = time.perf_counter()
     bar = tqdm(total=len(tasks), desc="expert episodes", unit="ep")
@@ -114,6 +115,7 @@ def bench_expert(episodes: int, workers: int, skills: list[str], splits: list[st
         "cpu_count": os.cpu_count(),
         "noise": {"far": noise, "near": noise_near},
         "descent_slope": descent_slope,
+        "upright_yaw": upright_yaw,
     }
 
 
@@ -126,6 +128,7 @@ def format_report(rep: dict, skills: list[str], splits: list[str]) -> str:
           if any(rep.get("noise", {}).values()) else []),
         *([f"descent slope: {rep['descent_slope']} m of height per m of horizontal error"]
           if rep.get("descent_slope", 3.0) != 3.0 else []),
+        *([f"place-upright wrist yaw: {rep['upright_yaw']}"] if rep.get("upright_yaw", "nearest") != "nearest" else []),
         "",
         "| skill | " + " | ".join(splits) + " |",
         "|---|" + "---|" * len(splits),

@@ -103,11 +103,24 @@ def _serve(args) -> int:
     return serve(host=args.host, port=args.port, workdir=args.workdir)
 
 
+_UPRIGHT_YAW_HELP = ("how the expert's place-upright grasp picks its wrist yaw: nearest (the default: the nearer of the two the "
+                     "jaw allows) or top (the object's top always on the same side of the hand, so standing it up is always "
+                     "the same quarter turn about the jaw)")
+
+
+def _check_upright_yaw(args) -> None:
+    from openmoo.sim.expert import UPRIGHT_YAWS
+
+    if args.upright_yaw not in UPRIGHT_YAWS:
+        raise ValueError(f"--upright-yaw is one of {', '.join(UPRIGHT_YAWS)}; got {args.upright_yaw!r}")
+
+
 def _check_noise(args) -> None:
-    """--noise / --noise-near / --descent-slope (moo collect, moo bench-expert), before any worker starts."""
+    """--noise / --noise-near / --descent-slope / --upright-yaw (moo collect, moo bench-expert), before any worker starts."""
     for flag, v in (("--noise", args.noise), ("--noise-near", args.noise_near)):
         if not v >= 0:
             raise ValueError(f"{flag} is a standard deviation in metres, >= 0; got {v}")
+    _check_upright_yaw(args)
     from openmoo.sim.expert import DESCENT_SLOPE_RANGE
 
     lo, hi = DESCENT_SLOPE_RANGE
@@ -122,7 +135,7 @@ def _bench_expert(args) -> int:
     skills = args.skills.split(",")
     splits = args.splits.split(",")
     rep = bench_expert(args.episodes, args.workers, skills, splits, speed_steps=args.speed_steps, noise=args.noise,
-                       noise_near=args.noise_near, descent_slope=args.descent_slope)
+                       noise_near=args.noise_near, descent_slope=args.descent_slope, upright_yaw=args.upright_yaw)
     print(json.dumps(rep, indent=1) if args.json else format_report(rep, skills, splits))
     return 0
 
@@ -132,7 +145,7 @@ def _collect(args) -> int:
 
     _check_noise(args)
     plan = make_plan(args.skills.split(",") if args.skills else None, args.split, args.mix, seed=args.seed, noise=args.noise,
-                     noise_near=args.noise_near, descent_slope=args.descent_slope, keep_failures=args.keep_failures, image_size=args.image_size, variant=args.variant)
+                     noise_near=args.noise_near, descent_slope=args.descent_slope, upright_yaw=args.upright_yaw, keep_failures=args.keep_failures, image_size=args.image_size, variant=args.variant)
     command = "moo " + " ".join(sys.argv[1:]) if sys.argv[0].endswith("moo") else ""
     st = collect(args.out, plan, args.episodes, workers=args.workers, command=command, ray=args.ray)
     print(f"{args.out}: {st['episodes']} new episodes ({st['skipped']} slots skipped after {plan.max_attempts} failed attempts) "
@@ -146,9 +159,10 @@ def _dagger(args) -> int:
 
     if not 0.0 <= args.beta <= 1.0:
         raise ValueError(f"--beta is the expert's share of executed steps, in [0, 1]; got {args.beta}")
+    _check_upright_yaw(args)
     load_named(args.policy)  # a bad name or folder fails here, before any file is written
     plan = make_plan(args.skills.split(",") if args.skills else None, args.split, None if args.skills else args.mix, seed=args.seed,
-                     max_attempts=1, policy=args.policy, beta=args.beta, detector=args.detector)
+                     max_attempts=1, policy=args.policy, beta=args.beta, detector=args.detector, upright_yaw=args.upright_yaw)
     command = "moo " + " ".join(sys.argv[1:]) if sys.argv[0].endswith("moo") else ""
     st = collect(args.out, plan, args.episodes, workers=args.workers, command=command, ray=args.ray)
     print(f"{args.out}: {st['episodes']} relabelled rollouts ({st['skipped']} not started: an object was not found) in {st['seconds']:.0f} s; "
@@ -463,6 +477,7 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--noise-near", type=float, default=0.0, metavar="M", help="execution noise per step near objects and in contact (m)")
     b.add_argument("--descent-slope", type=float, default=3.0, metavar="S",
                    help="the expert's height above its goal per metre of horizontal error left")
+    b.add_argument("--upright-yaw", default="nearest", metavar="nearest|top", help=_UPRIGHT_YAW_HELP)
     b.add_argument("--json", action="store_true")
     b.set_defaults(fn=_bench_expert)
 
@@ -484,6 +499,7 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--descent-slope", type=float, default=3.0, metavar="S",
                    help="the expert's height above its goal per metre of horizontal error left, while approaching an "
                         "object and carrying one (a policy's height label near an object is this times its horizontal error)")
+    c.add_argument("--upright-yaw", default="nearest", metavar="nearest|top", help=_UPRIGHT_YAW_HELP)
     c.add_argument("--keep-failures", action="store_true", help="also keep failed attempts, under DIR/failures")
     c.add_argument("--image-size", type=int, default=128)
     c.add_argument("--variant", default="default")
@@ -498,6 +514,8 @@ def build_parser() -> argparse.ArgumentParser:
     dg.add_argument("--split", default="train")
     dg.add_argument("--beta", type=float, default=0.0, help="share of steps the expert executes instead of the policy (beta-mixing)")
     dg.add_argument("--detector", default="miniowl", help=f"the policy's mask source: {_mask_sources()}")
+    dg.add_argument("--upright-yaw", default="nearest", metavar="nearest|top",
+                    help="the labelling expert's place-upright wrist yaw: the demonstrations' (moo collect --upright-yaw)")
     dg.add_argument("--workers", type=int, default=1)
     dg.add_argument("--ray", nargs="?", const="local", metavar="ADDRESS",
                     help="run on Ray: an instance started here with --workers CPUs (no ADDRESS), or the cluster at ADDRESS "

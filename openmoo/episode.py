@@ -78,11 +78,12 @@ class ExpertAgent:
     name = "expert"
     image_size = 128
 
-    def __init__(self, noise: float = 0.0, seed: int | None = None, noise_near: float = 0.0, descent_slope: float | None = None):
+    def __init__(self, noise: float = 0.0, seed: int | None = None, noise_near: float = 0.0, descent_slope: float | None = None,
+                 upright_yaw: str = "nearest"):
         from openmoo.sim.expert import DESCENT_SLOPE, Expert
 
         self.expert = Expert(noise=noise, seed=seed, noise_near=noise_near,
-                             descent_slope=DESCENT_SLOPE if descent_slope is None else descent_slope)
+                             descent_slope=DESCENT_SLOPE if descent_slope is None else descent_slope, upright_yaw=upright_yaw)
 
     @property
     def noise(self) -> float:
@@ -95,6 +96,10 @@ class ExpertAgent:
     @property
     def descent_slope(self) -> float:
         return self.expert.descent_slope
+
+    @property
+    def upright_yaw(self) -> str:
+        return self.expert.upright_yaw
 
     def begin(self, env: TabletopEnv, obs: dict) -> Grounding:
         return Grounding(list(env.episode.instruction.objects))
@@ -420,19 +425,24 @@ class RelabelledAgent:
 
     noise = 0.0
 
-    def __init__(self, agent: Agent, beta: float = 0.0, seed: int | None = None, descent_slope: float | None = None):
+    def __init__(self, agent: Agent, beta: float = 0.0, seed: int | None = None, descent_slope: float | None = None,
+                 upright_yaw: str = "nearest"):
         from openmoo.sim.expert import DESCENT_SLOPE, Expert
 
         if not 0.0 <= beta <= 1.0:
             raise ValueError(f"beta (the expert's share of executed steps) must be in [0, 1], got {beta}")
         self.agent, self.beta = agent, beta
-        self.expert = Expert(descent_slope=DESCENT_SLOPE if descent_slope is None else descent_slope)
+        self.expert = Expert(descent_slope=DESCENT_SLOPE if descent_slope is None else descent_slope, upright_yaw=upright_yaw)
         self.rng = np.random.default_rng(seed)
         self.name, self.image_size = f"{agent.name} (expert labels)", agent.image_size
 
     @property
     def descent_slope(self) -> float:
         return self.expert.descent_slope
+
+    @property
+    def upright_yaw(self) -> str:
+        return self.expert.upright_yaw
 
     def begin(self, env: TabletopEnv, obs: dict) -> Grounding:
         return self.agent.begin(env, obs)

@@ -61,6 +61,8 @@ def test_bench_expert_with_noise_says_so_and_refuses_a_negative_one(capsys):
     assert "descent slope: 1.5" in capsys.readouterr().out
     assert main(args + ["--descent-slope", "0"]) == 2
     assert "--descent-slope" in capsys.readouterr().err
+    assert main(args + ["--upright-yaw", "up"]) == 2
+    assert "--upright-yaw is one of nearest, top" in capsys.readouterr().err
 
 
 def test_detect_draws_boxes(tmp_path, capsys):

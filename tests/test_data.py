@@ -177,3 +177,19 @@ def test_descent_slope_is_part_of_the_plan_and_the_meta(tmp_path):
     assert Dataset(root).episode(0).meta["descent_slope"] == 1.5
     with pytest.raises(DatasetError, match="different plan"):
         collect(root, make_plan(["pick"], "train", None, seed=1, descent_slope=2.0), 1, progress=False)
+
+
+def test_upright_yaw_is_part_of_the_plan_and_of_place_upright_metas_only(tmp_path):
+    """The default keeps the header as it was; "top" is recorded in the header and in each
+    place-upright episode (the one skill it changes: other skills' episodes stay byte for byte as
+    the default collects them); resuming with the default is refused."""
+    assert "upright_yaw" not in make_plan(["pick"], "train", None, seed=1).comparable()
+    root = tmp_path / "top"
+    collect(root, make_plan(["pick", "place_upright"], "train", None, seed=3, upright_yaw="top"), 4, progress=False)
+    assert json.loads((root / "dataset.json").read_text())["plan"]["upright_yaw"] == "top"
+    metas = [Dataset(root).episode(k).meta for k in range(4)]
+    assert {m["skill"] for m in metas} == {"pick", "place_upright"}
+    for m in metas:
+        assert m.get("upright_yaw") == ("top" if m["skill"] == "place_upright" else None)
+    with pytest.raises(DatasetError, match="different plan"):
+        collect(root, make_plan(["pick", "place_upright"], "train", None, seed=3), 4, progress=False)

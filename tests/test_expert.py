@@ -94,3 +94,34 @@ def test_descent_slope_sets_the_height_label_and_the_expert_still_succeeds():
     np.testing.assert_array_equal(Expert().act(env).action, first)  # nothing left behind by the shallow expert
     with pytest.raises(ValueError, match="descent_slope"):
         Expert(descent_slope=0.0)
+
+
+def test_top_upright_yaw_makes_standing_up_the_same_turn_every_time():
+    """With upright_yaw="top" the place-upright grasp puts the object's top on the hand's +y side,
+    so the first turn once it is held is always about the hand's +x (the jaw); with "nearest" the
+    sign depends on which end is the top. Both succeed; other skills' labels are unchanged."""
+    env = TabletopEnv(skill="place_upright", segmentation=False)
+    signs = {"nearest": set(), "top": set()}
+    for mode in signs:
+        for seed in range(6):
+            ex = Expert(upright_yaw=mode)
+            env.reset(seed=seed)
+            for _ in range(100):
+                s = ex.act(env)
+                w = env.world
+                if w.is_grasped(0) and np.degrees(np.linalg.norm(s.action[3:5])) > 2 and len(signs[mode]) <= seed:
+                    r = w.tcp_rot.T @ s.action[3:6]  # the turn in the hand's frame
+                    assert abs(r[0]) > 3 * abs(r[1])  # about the jaw
+                    signs[mode].add((seed, np.sign(r[0])))
+                _, _, term, trunc, info = env.step({"action": s.action, "terminate": int(s.terminate)})
+                if term or trunc:
+                    break
+            assert info["success"], f"{mode} seed {seed}: {info['reason']}"
+    assert {sg for _, sg in signs["top"]} == {1.0} and len(signs["top"]) == 6
+    assert {sg for _, sg in signs["nearest"]} == {1.0, -1.0}
+    pick = TabletopEnv(skill="pick", segmentation=False)
+    for _ in range(2):
+        pick.reset(seed=5)
+        np.testing.assert_array_equal(Expert(upright_yaw="top").act(pick).action, Expert().act(pick).action)
+    with pytest.raises(ValueError, match="upright_yaw"):
+        Expert(upright_yaw="up")

@@ -51,6 +51,7 @@ class Plan:
     noise: float = 0.0
     noise_near: float = 0.0  # the expert's noise near objects and in contact (DART-style); 0: none there
     descent_slope: float = 3.0  # the expert's height above its goal per metre of horizontal error (Expert)
+    upright_yaw: str = "nearest"  # how the expert's place-upright grasp picks its wrist yaw (Expert)
     keep_failures: bool = False
     max_attempts: int = 5
     image_size: int = 128
@@ -80,6 +81,8 @@ class Plan:
             d.pop("noise_near")
         if self.descent_slope == 3.0:  # ... and before the expert's descent slope was a choice
             d.pop("descent_slope")
+        if self.upright_yaw == "nearest":  # ... and before its place-upright yaw was
+            d.pop("upright_yaw")
         return d
 
 
@@ -193,6 +196,8 @@ def record_episode(env, agent, seed: int, options: dict | None = None) -> Episod
         "noise": getattr(agent, "noise", 0.0),
         **({"noise_near": agent.noise_near} if getattr(agent, "noise_near", 0.0) else {}),
         **({"descent_slope": agent.descent_slope} if getattr(agent, "descent_slope", 3.0) != 3.0 else {}),
+        # the one skill it changes, so the other skills' episodes read as they did before it was a choice
+        **({"upright_yaw": agent.upright_yaw} if getattr(agent, "upright_yaw", "nearest") != "nearest" and r.skill == "place_upright" else {}),
         "variant": env.variant.name,
         "detections": None,  # filled in beside the episode by the detector (detections/<name>/)
     }
@@ -225,7 +230,7 @@ def _run_slot(job: tuple[str, dict, int], files: list) -> dict:
     for attempt in range(plan.max_attempts):
         seed = plan.episode_seed(k, attempt)
         rec = record_episode(env, ExpertAgent(noise=plan.noise, seed=seed, noise_near=plan.noise_near,
-                                                descent_slope=plan.descent_slope), seed)
+                                                descent_slope=plan.descent_slope, upright_yaw=plan.upright_yaw), seed)
         attempts += 1
         if rec.meta["success"]:
             _save_episode(Path(root), k, rec, files)
@@ -248,7 +253,7 @@ def _relabel_slot(root: Path, plan: Plan, k: int, env, files: list) -> dict:
         _AGENTS[(plan.policy, plan.detector)] = make_agent(plan.policy, plan.detector)
     seed = plan.episode_seed(k, 0)
     rec = record_episode(env, RelabelledAgent(_AGENTS[(plan.policy, plan.detector)], plan.beta, seed=seed,
-                                               descent_slope=plan.descent_slope), seed)
+                                               descent_slope=plan.descent_slope, upright_yaw=plan.upright_yaw), seed)
     if not rec.rgb:  # the detector missed an object: no state was visited
         marker = episode_path(root, k).with_suffix(".skip")
         _save_text(marker, json.dumps({"slot": k, "attempts": 1, "reason": rec.meta["reason"]}), files)

@@ -40,9 +40,17 @@ PALM_ABOVE_TCP = 0.045  # palm underside above the TCP
 MIN_TCP_Z = TIP_BELOW_TCP + 0.003
 DESCENT_SLOPE = 3.0  # metres of height per metre of xy error while approaching (Expert(descent_slope=...))
 DESCENT_SLOPE_RANGE = (0.5, 10.0)  # the slopes Expert accepts
-# The slope the running Expert.act asked for; approach() and carry() read it, so the oracles keep
-# their (World, Start) signature.
+# How place-upright chooses the wrist yaw it grasps a lying object with (Expert(upright_yaw=...)):
+# "nearest": the jaw-compatible yaw nearest the hand's (the jaw is symmetric under a half turn), so
+# standing the object up turns the hand one way or the other depending on which end is the top;
+# "top": the one yaw of the two that puts the object's top on the same side of the hand every time,
+# so standing it up is always the same quarter turn about the jaw, and which end is the top is read
+# while the wrist turns during the approach, not at the one step the turn begins.
+UPRIGHT_YAWS = ("nearest", "top")
+# The slope and upright yaw the running Expert.act asked for; approach(), carry() and the
+# place-upright oracle read them, so the oracles keep their (World, Start) signature.
 _SLOPE: ContextVar[float] = ContextVar("descent_slope", default=DESCENT_SLOPE)
+_UPRIGHT_YAW: ContextVar[str] = ContextVar("upright_yaw", default="nearest")
 
 
 @dataclass
@@ -172,11 +180,13 @@ def grasp_plan(w: World, i: int) -> tuple[np.ndarray, np.ndarray | None]:
     return p, jaw
 
 
-def approach(w: World, goal: np.ndarray, yaw: float, clear_z: float) -> tuple[np.ndarray, bool]:
-    """TCP target for moving onto ``goal`` from above, and whether the hand is there (close the jaw)."""
+def approach(w: World, goal: np.ndarray, yaw: float, clear_z: float, yaw_period: float = np.pi) -> tuple[np.ndarray, bool]:
+    """TCP target for moving onto ``goal`` from above, and whether the hand is there (close the jaw).
+    ``yaw_period``: pi where either of two opposite wrist yaws will do (the jaw is symmetric), 2 pi
+    where only ``yaw`` will."""
     tcp = w.tcp_pos
     xy_err = float(np.linalg.norm(goal[:2] - tcp[:2]))
-    yaw_err = abs(wrap_angle(yaw - hand_yaw(w), np.pi))
+    yaw_err = abs(wrap_angle(yaw - hand_yaw(w), yaw_period))
     tilt = hand_tilt(w)
     max_lift = max(clear_z + TIP_BELOW_TCP + 0.02 - goal[2], 0.06)
     lift = min(max_lift, _SLOPE.get() * xy_err + 0.1 * yaw_err + 0.3 * tilt)
@@ -196,6 +206,27 @@ def go_grasp(w: World, i: int) -> Target:
     goal, jaw = grasp_plan(w, i)
     yaw = jaw_yaw(w, jaw)
     target, there = approach(w, goal, yaw, clear_height(w, ()))
+    return Target(target, rot_z(yaw), 1.0 if there else 0.0)
+
+
+def top_side_yaw(w: World, i: int) -> float | None:
+    """The wrist yaw whose jaw (hand x) points along up x z of lying object i, so the object's top is
+    on the hand's +y side and standing it up is a quarter turn about +x; None where the object's
+    axis is too near vertical to say."""
+    side = np.cross(w.obj(i).up, [0.0, 0.0, 1.0])
+    if np.linalg.norm(side[:2]) < 0.3:
+        return None
+    cur = hand_yaw(w)
+    return cur + wrap_angle(float(np.arctan2(side[1], side[0])) - cur)
+
+
+def go_grasp_top_side(w: World, i: int) -> Target:
+    """go_grasp with the wrist at top_side_yaw (only that yaw of the two closes the grasp)."""
+    yaw = top_side_yaw(w, i)
+    if yaw is None:
+        return go_grasp(w, i)
+    goal, _ = grasp_plan(w, i)
+    target, there = approach(w, goal, yaw, clear_height(w, ()), yaw_period=2 * np.pi)
     return Target(target, rot_z(yaw), 1.0 if there else 0.0)
 
 
@@ -310,7 +341,7 @@ def place_upright_oracle(w: World, s: Start) -> Target:
         return Target(target, rot, grip)
     if o.up_cos >= UPRIGHT_COS + 0.02 and o.bottom_z < 0.015:
         return retreat(w, 0, 0.0)
-    return go_grasp(w, 0)
+    return go_grasp_top_side(w, 0) if _UPRIGHT_YAW.get() == "top" else go_grasp(w, 0)
 
 
 def _rotate(rot: np.ndarray, rotvec: np.ndarray) -> np.ndarray:
@@ -362,17 +393,22 @@ class Expert:
     descent_slope: how steeply the hand descends onto its goal, metres of height above it per metre
     of horizontal error left (while approaching an object and while carrying one to its
     destination). A policy's height label near an object is this times its horizontal error.
+    upright_yaw: how place-upright picks the wrist yaw to grasp a lying object with (UPRIGHT_YAWS):
+    "nearest" (the default) or "top" (the object's top always on the same side of the hand).
     """
 
     def __init__(self, noise: float = 0.0, noise_clearance: float = 0.05, seed: int | None = None, noise_near: float = 0.0,
-                 descent_slope: float = DESCENT_SLOPE):
+                 descent_slope: float = DESCENT_SLOPE, upright_yaw: str = "nearest"):
         if not (noise >= 0 and noise_near >= 0):
             raise ValueError(f"expert noise must be >= 0 metres, got noise={noise}, noise_near={noise_near}")
         lo, hi = DESCENT_SLOPE_RANGE
         if not lo <= descent_slope <= hi:
             raise ValueError(f"descent_slope is metres of height per metre of horizontal error, in [{lo:g}, {hi:g}]; got {descent_slope}")
+        if upright_yaw not in UPRIGHT_YAWS:
+            raise ValueError(f"upright_yaw must be one of {', '.join(UPRIGHT_YAWS)}; got {upright_yaw!r}")
         self.noise, self.noise_clearance, self.noise_near = noise, noise_clearance, noise_near
         self.descent_slope = float(descent_slope)
+        self.upright_yaw = upright_yaw
         self.rng = np.random.default_rng(seed)
 
     def act(self, env: TabletopEnv) -> ExpertStep:
@@ -381,11 +417,12 @@ class Expert:
             oracle = ORACLES[ep.skill]
         except KeyError:
             raise ValueError(f"no oracle for skill {ep.skill!r}; register one with register_oracle") from None
-        token = _SLOPE.set(self.descent_slope)
+        token, yaw_token = _SLOPE.set(self.descent_slope), _UPRIGHT_YAW.set(self.upright_yaw)
         try:
             t = oracle(w, ep.start)
         finally:
             _SLOPE.reset(token)
+            _UPRIGHT_YAW.reset(yaw_token)
         a = to_action(w, t)
         executed = a.copy()
         std = (self.noise if self._far_from_objects(w) else self.noise_near) if self.noise or self.noise_near else 0.0
