@@ -11,12 +11,19 @@ the other way (< -0.5) or neither, per object; a policy that cannot tell the end
 about half each way. It also scores the wrist-yaw steps before the grasp (where an expert collected
 with ``--upright-yaw top`` turns the wrist to the one yaw that puts the top on a fixed side of the
 hand): the share whose yaw has the label's sign.
+
+    python recipes/upright_turn_check.py --episodes results/moo-shipped/moo/episodes.jsonl
+
+instead sorts a closed-loop evaluation's failed place-upright episodes (``moo eval`` writes
+episodes.jsonl) by how they ended, per split, from each episode's reason.
 """
 
 from __future__ import annotations
 
 import argparse
 import collections
+import json
+import re
 
 import numpy as np
 import torch
@@ -25,6 +32,45 @@ from openmoo.policy import load_named
 from openmoo.windows import ValidationSet
 
 TURN_DEG = 2.0  # a label turning the object (roll / pitch) or the wrist (yaw) by more than this
+ENDINGS = ("succeeded", "stood on its head (> 120 deg)", "still lying, in the hand", "still lying, released",
+           "part turned (20-60 deg)", "upright, not released or not down", "object not found", "other")
+
+
+def ending(e: dict) -> str:
+    """How a place-upright episode of episodes.jsonl ended, from its reason (openmoo.sim.skills)."""
+    if e["success"]:
+        return ENDINGS[0]
+    if e.get("not_found"):
+        return ENDINGS[6]
+    m = re.match(r"tilt \d+ -> (\d+) deg", e["reason"])
+    if not m:
+        return ENDINGS[7]
+    tilt, held = int(m.group(1)), "still in hand" in e["reason"]
+    if tilt > 120:
+        return ENDINGS[1]
+    if tilt >= 60:
+        return ENDINGS[2] if held else ENDINGS[3]
+    return ENDINGS[4] if tilt > 20 else ENDINGS[5]
+
+
+def closed_loop(path: str) -> None:
+    try:
+        with open(path) as f:
+            rows = [json.loads(line) for line in f if line.strip()]
+    except OSError as e:
+        raise SystemExit(f"cannot read {path}: {e.strerror} (moo eval --out DIR writes DIR/<policy>/episodes.jsonl)") from None
+    rows = [e for e in rows if e["skill"] == "place_upright"]
+    if not rows:
+        raise SystemExit(f"{path} has no place_upright episodes")
+    splits = sorted({e["split"] for e in rows}, key=["seen", "unseen_object", "unseen_category"].index)
+    count = collections.Counter((e["split"], ending(e)) for e in rows)
+    print(f"{path}: place-upright episodes by how they ended")
+    print("| ending | " + " | ".join(splits) + " | all |")
+    print("|---|" + "---|" * (len(splits) + 1))
+    for name in ENDINGS:
+        cells = [count[(sp, name)] for sp in splits]
+        if any(cells):
+            print(f"| {name} | " + " | ".join(map(str, cells)) + f" | {sum(cells)} |")
 
 
 def main() -> None:
@@ -33,7 +79,10 @@ def main() -> None:
     p.add_argument("--val-data", default="data/val", help="held-out episodes (a moo collect folder)")
     p.add_argument("--detector", default="miniowl")
     p.add_argument("--threads", type=int, default=2)
+    p.add_argument("--episodes", metavar="JSONL", help="instead: sort the failures of a moo eval episodes.jsonl")
     args = p.parse_args()
+    if args.episodes:
+        return closed_loop(args.episodes)
     torch.set_num_threads(args.threads)
     policy = load_named(args.policy).eval()
     vs = ValidationSet(args.val_data, policy, args.detector, max_windows=10**9)
