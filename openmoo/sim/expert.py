@@ -202,10 +202,14 @@ def approach(w: World, goal: np.ndarray, yaw: float, clear_z: float, yaw_period:
     return target, there
 
 
-def go_grasp(w: World, i: int) -> Target:
+def go_grasp(w: World, i: int, top_side: bool = False) -> Target:
+    """Approach and close on object i. ``top_side``: with the wrist at top_side_yaw (only that yaw
+    of the two closes the grasp) where the object lies; otherwise either jaw-compatible yaw."""
     goal, jaw = grasp_plan(w, i)
-    yaw = jaw_yaw(w, jaw)
-    target, there = approach(w, goal, yaw, clear_height(w, ()))
+    yaw, period = (top_side_yaw(w, i) if top_side else None), 2 * np.pi
+    if yaw is None:
+        yaw, period = jaw_yaw(w, jaw), np.pi
+    target, there = approach(w, goal, yaw, clear_height(w, ()), yaw_period=period)
     return Target(target, rot_z(yaw), 1.0 if there else 0.0)
 
 
@@ -218,16 +222,6 @@ def top_side_yaw(w: World, i: int) -> float | None:
         return None
     cur = hand_yaw(w)
     return cur + wrap_angle(float(np.arctan2(side[1], side[0])) - cur)
-
-
-def go_grasp_top_side(w: World, i: int) -> Target:
-    """go_grasp with the wrist at top_side_yaw (only that yaw of the two closes the grasp)."""
-    yaw = top_side_yaw(w, i)
-    if yaw is None:
-        return go_grasp(w, i)
-    goal, _ = grasp_plan(w, i)
-    target, there = approach(w, goal, yaw, clear_height(w, ()), yaw_period=2 * np.pi)
-    return Target(target, rot_z(yaw), 1.0 if there else 0.0)
 
 
 def retreat(w: World, i: int, grip: float, done_above: float = 0.04) -> Target:
@@ -341,7 +335,7 @@ def place_upright_oracle(w: World, s: Start) -> Target:
         return Target(target, rot, grip)
     if o.up_cos >= UPRIGHT_COS + 0.02 and o.bottom_z < 0.015:
         return retreat(w, 0, 0.0)
-    return go_grasp_top_side(w, 0) if _UPRIGHT_YAW.get() == "top" else go_grasp(w, 0)
+    return go_grasp(w, 0, top_side=_UPRIGHT_YAW.get() == "top")
 
 
 def _rotate(rot: np.ndarray, rotvec: np.ndarray) -> np.ndarray:
