@@ -25,6 +25,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from pathlib import Path
 
 from openmoo.argtypes import non_empty, non_negative_int, pixel_point, positive_int
 
@@ -246,9 +247,10 @@ def _train(args) -> int:
 
 
 def _bench_policy(args) -> int:
-    from openmoo.policy.bench import bench_preset, format_report
+    from openmoo.policy.bench import bench_preset, bench_trained, format_report
 
-    rows = [bench_preset(p, k) for p in args.presets.split(",") for k in args.kinds.split(",")]
+    presets = [] if args.presets == "none" else args.presets.split(",")
+    rows = [bench_preset(p, k) for p in presets for k in args.kinds.split(",")] + [bench_trained(p) for p in args.policy or []]
     print(json.dumps(rows, indent=1) if args.json else format_report(rows))
     return 0
 
@@ -379,6 +381,27 @@ def _learning_curve(args) -> int:
     with open(f"{out}/curve.md") as f:
         print(f.read() + f"chart: {out}/curve.png")
     return 0 if curve["points"] else 1
+
+
+def _ensemble(args) -> int:
+    from openmoo.policy import load_named, policy_folder
+    from openmoo.policy.ensemble import PolicyEnsemble, save_ensemble
+
+    out = Path(args.out)
+    sources = [str(policy_folder(p)) for p in args.policy]
+    if len(args.policy) < 2:
+        raise ValueError(f"--policy: an ensemble needs 2 or more policies, got {len(args.policy)}; repeat --policy")
+    if any(out.resolve() == Path(s).resolve() for s in sources):
+        raise ValueError(f"--out {out} is one of the members; write the ensemble to a new folder")
+    if (out / "config.json").exists() and not args.overwrite:
+        raise ValueError(f"--out {out} already holds a policy; choose another folder or pass --overwrite")
+    members = [load_named(p) for p in args.policy]
+    if any(isinstance(m, PolicyEnsemble) for m in members):
+        raise ValueError("--policy: a member is itself an ensemble; list its members instead")
+    save_ensemble(members, out, sources=args.policy)  # as the user named them: a shipped name or a folder
+    print(f"{out}: an ensemble of {len(members)} {members[0].config.kind} policies ({', '.join(args.policy)}); "
+          f"evaluate it with: moo eval --policy {out}")
+    return 0
 
 
 # ------------------------------------------------------------------------------ names, read from the registries
@@ -544,8 +567,10 @@ def build_parser() -> argparse.ArgumentParser:
     t.set_defaults(fn=_train)
 
     bp = sub.add_parser("bench-policy", help="parameters, FLOPs, latency per control step, training samples/s")
-    bp.add_argument("--presets", default="moo-cpu,moo-2m,moo-10m,moo-111m", help=f"comma-separated presets: {_presets()}")
+    bp.add_argument("--presets", default="moo-cpu,moo-2m,moo-10m,moo-111m", help=f"comma-separated presets: {_presets()}; none: only the --policy rows")
     bp.add_argument("--kinds", default="moo", help=f"comma-separated policy kinds: {_kinds()}")
+    bp.add_argument("--policy", action="append", metavar="NAME|DIR",
+                    help=f"also time a trained policy as saved: a shipped one ({_shipped()}) or a checkpoint folder (ensembles too); repeat")
     bp.add_argument("--json", action="store_true")
     bp.set_defaults(fn=_bench_policy)
 
@@ -593,6 +618,13 @@ def build_parser() -> argparse.ArgumentParser:
     lc.add_argument("--detector", default="miniowl")
     lc.add_argument("--out", metavar="DIR", help="default RUN/curve")
     lc.set_defaults(fn=_learning_curve)
+
+    en = sub.add_parser("ensemble", help="combine trained policies of one architecture into one that averages their probabilities")
+    en.add_argument("--policy", action="append", required=True, metavar="NAME|DIR",
+                    help=f"a member: a shipped policy ({_shipped()}) or a checkpoint folder; repeat, 2 or more")
+    en.add_argument("--out", required=True, metavar="DIR", help="the ensemble's weights folder (moo eval --policy DIR)")
+    en.add_argument("--overwrite", action="store_true", help="replace a policy already in --out")
+    en.set_defaults(fn=_ensemble)
 
     dt = sub.add_parser("detect", help="detect described objects in an image; draw boxes and mask dots")
     dt.add_argument("image")

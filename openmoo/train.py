@@ -29,7 +29,7 @@ import torch
 
 from openmoo.argtypes import non_negative_int, positive_int
 from openmoo.data.dataset import Dataset
-from openmoo.policy import POLICY_CLASSES, PRESETS, load_policy, make_policy, preset, save_policy, train_seconds
+from openmoo.policy import POLICY_CLASSES, PRESETS, TokenPolicy, load_policy, make_policy, preset, save_policy, train_seconds
 from openmoo.windows import METRICS, ValidationSet, WindowSource, dataset_langs, dataset_masks, episode_labels
 
 
@@ -254,6 +254,9 @@ def _start(args, out: Path, device: str):
         return policy, 0, None
     finish(out)  # a save killed after it committed is completed, one killed before is discarded
     policy = load_policy(out, device).train()
+    if not isinstance(policy, TokenPolicy):
+        raise TrainingError(f"{out} holds an ensemble of {len(policy.members)} policies (moo ensemble), which does not train; "
+                            "resume one of its members' runs, or choose another --out")
     _check_flags(args, policy, out)
     if not member(out, STATE).exists():
         raise TrainingError(f"{out / STATE} is missing: the run's weights are there but not its optimiser state, so it cannot "

@@ -85,3 +85,12 @@ def test_ddp_two_processes_on_gloo_with_the_detector_in_the_loop(data, tmp_path)
     assert meta["steps"] == 4 and meta["detector"] == "miniowl"
     cached = list((data / "detections").glob("miniowl-*/*.json"))
     assert len(cached) == 3 and all(json.loads(f.read_text())["queries"] for f in cached)
+
+
+def test_resuming_into_an_ensemble_folder_is_refused(data, tmp_path):
+    from openmoo.policy import make_policy
+    from openmoo.policy.ensemble import save_ensemble
+
+    save_ensemble([make_policy("moo-tiny"), make_policy("moo-tiny")], tmp_path / "ens")
+    r = subprocess.run(_train_cmd(data, tmp_path / "ens", "--resume"), capture_output=True, text=True)
+    assert r.returncode != 0 and "holds an ensemble of 2 policies" in r.stderr

@@ -100,6 +100,8 @@ def train_seconds(meta: dict) -> float:
 
 
 def load_policy(folder: str | Path, device: str = "cpu") -> TokenPolicy:
+    """A policy checkpoint folder (``save_policy``; an ensemble's, ``save_ensemble``, loads as a
+    PolicyEnsemble, which acts like a TokenPolicy but does not train)."""
     from openmoo.checkpoint import CONFIG, load_into, read_folder
 
     folder = Path(folder)
@@ -108,7 +110,14 @@ def load_policy(folder: str | Path, device: str = "cpu") -> TokenPolicy:
         cfg = PolicyConfig(**meta["config"])
     except (KeyError, TypeError, ValueError) as e:
         raise CheckpointError(f"{folder / CONFIG}: no architecture this openmoo's PolicyConfig can build ({type(e).__name__}: {e})") from None
-    policy = make_policy(cfg)
+    if "members" in meta:  # an ensemble (openmoo.policy.ensemble): one such policy per member
+        from openmoo.policy.ensemble import PolicyEnsemble
+
+        if not isinstance(meta["members"], list) or len(meta["members"]) < 2:
+            raise CheckpointError(f"{folder / CONFIG}: 'members' must list the ensemble's 2 or more members")
+        policy = PolicyEnsemble([make_policy(cfg) for _ in meta["members"]])
+    else:
+        policy = make_policy(cfg)
     policy.meta = {k: v for k, v in meta.items() if k != "config"}  # how it was trained: command, dataset, detector...
     load_into(policy, state, folder, CheckpointError)
     return policy.to(device).eval()

@@ -342,16 +342,23 @@ class TokenPolicy(nn.Module):
     @torch.no_grad()
     def act(self, obs: dict) -> tuple[np.ndarray, bool]:
         """One control step: encode only the new frame, reuse the cached tokens of the others."""
+        return self.decide(*self.step_logits(obs))
+
+    @torch.no_grad()
+    def step_logits(self, obs: dict) -> tuple[torch.Tensor, torch.Tensor]:
+        """The new frame encoded (the others' tokens cached) and this step's logits: action
+        (chunk, 7, bins) and terminate (2,). ``act`` is ``decide(*step_logits(obs))``; a
+        :class:`~openmoo.policy.ensemble.PolicyEnsemble` averages several policies' in between."""
         if self._episode is None:
             raise RuntimeError("call reset(instruction, mask) before act()")
         self._cache.append(self._encode_obs(obs))
-        return self._decide(list(self._cache))
+        return self._frame_logits(list(self._cache))
 
     @torch.no_grad()
     def act_uncached(self, history: list[dict]) -> tuple[np.ndarray, bool]:
         """The same decision re-encoding every frame of ``history`` (for testing the cache; like
         ``act`` it is called once per step, since the chunks it predicts are ensembled)."""
-        return self._decide([self._encode_obs(o) for o in history[-self.config.history :]])
+        return self.decide(*self._frame_logits([self._encode_obs(o) for o in history[-self.config.history :]]))
 
     def _encode_obs(self, obs: dict) -> torch.Tensor:
         dev = next(self.parameters()).device
@@ -360,12 +367,18 @@ class TokenPolicy(nn.Module):
         ep = self._episode
         return self.encode(rgb, ep["mask"], ep["lang"], proprio)[0]
 
-    def _decide(self, frames: list[torch.Tensor]) -> tuple[np.ndarray, bool]:
+    def _frame_logits(self, frames: list[torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor]:
         frames = [frames[0]] * (self.config.history - len(frames)) + frames  # pad like training windows
         a_logits, t_logits = self.logits(torch.stack(frames)[None], self._episode["memory"])
-        chunk = self.tokenizer.decode(a_logits[0, -1].argmax(-1).cpu().numpy())  # (K, 7): this step and the next K - 1
+        return a_logits[0, -1], t_logits[0, -1]
+
+    def decide(self, a_scores: torch.Tensor, t_scores: torch.Tensor) -> tuple[np.ndarray, bool]:
+        """This step's action and terminate from its action (chunk, 7, bins) and terminate (2,)
+        scores (logits, or any scores whose argmax is the choice): each dimension's best bin,
+        decoded, its chunk temporally ensembled with the last steps' (see ``ensemble``)."""
+        chunk = self.tokenizer.decode(a_scores.argmax(-1).cpu().numpy())  # (K, 7): this step and the next K - 1
         self._chunks.append(chunk)
-        return self.ensemble(list(self._chunks), self.config.ensemble_decay), bool(t_logits[0, -1].argmax().item())
+        return self.ensemble(list(self._chunks), self.config.ensemble_decay), bool(t_scores.argmax().item())
 
     @staticmethod
     def ensemble(chunks: list[np.ndarray], decay: float) -> np.ndarray:

@@ -1,7 +1,9 @@
 """`moo bench-policy`: parameters, FLOPs and latency per control step (with and without the frame
-cache), and training samples/s, for each preset.
+cache), and training samples/s, for each preset; and the same control-step figures for trained
+policies as they are saved (a shipped name or a checkpoint folder, ensembles included).
 
     moo bench-policy --presets moo-cpu,moo-2m,moo-10m,moo-111m
+    moo bench-policy --presets none --policy moo --policy runs/moo-ens2
 """
 
 from __future__ import annotations
@@ -12,7 +14,7 @@ import numpy as np
 import torch
 from torch.utils.flop_counter import FlopCounterMode
 
-from openmoo.policy import make_policy, preset
+from openmoo.policy import load_named, make_policy, preset
 
 
 def _obs(s: int, rng) -> dict:
@@ -84,6 +86,32 @@ def bench_preset(name: str, kind: str = "moo", train_batch: int = 8, train_steps
     }
 
 
+def bench_trained(ref: str) -> dict:
+    """Control-step cost of a trained policy as saved (its own history, tokens and members)."""
+    p = load_named(ref).eval()
+    cfg = p.config
+    s = cfg.image_size
+    rng = np.random.default_rng(0)
+    mask = np.zeros((s, s), np.float32)
+    mask[s // 2, s // 3] = 1.0
+    p.reset("pick red soda can", mask if p.uses_mask else None, lang=rng.normal(size=384).astype(np.float32))
+    history = [_obs(s, rng) for _ in range(cfg.history)]
+    for o in history:
+        p.act(o)
+    with FlopCounterMode(display=False) as fc:
+        p.act(history[-1])
+    cached = _time(lambda: p.act(history[-1]))
+    members = len(getattr(p, "members", [])) or 1
+    return {"preset": f"{ref} ({members} members)" if members > 1 else ref, "kind": cfg.kind, "parameters": p.num_parameters(),
+            "gflops_per_step_cached": fc.get_total_flops() / 1e9, "gflops_per_step_uncached": None,
+            "latency_ms_cached": cached * 1e3, "latency_ms_uncached": None, "control_hz_cached": 1 / cached,
+            "train_samples_per_s": None, "threads": torch.get_num_threads()}
+
+
+def _num(x, fmt: str) -> str:
+    return "-" if x is None else format(x, fmt)
+
+
 def format_report(rows: list[dict]) -> str:
     lines = [
         "| preset | kind | params | GFLOPs/step (cached / all frames) | latency ms (cached / all frames) | control Hz (cached) | train samples/s |",
@@ -91,7 +119,7 @@ def format_report(rows: list[dict]) -> str:
     ]
     for r in rows:
         lines.append(
-            f"| {r['preset']} | {r['kind']} | {r['parameters'] / 1e6:.2f}M | {r['gflops_per_step_cached']:.3f} / {r['gflops_per_step_uncached']:.3f} | "
-            f"{r['latency_ms_cached']:.1f} / {r['latency_ms_uncached']:.1f} | {r['control_hz_cached']:.0f} | {r['train_samples_per_s']:.1f} |"
+            f"| {r['preset']} | {r['kind']} | {r['parameters'] / 1e6:.2f}M | {r['gflops_per_step_cached']:.3f} / {_num(r['gflops_per_step_uncached'], '.3f')} | "
+            f"{r['latency_ms_cached']:.1f} / {_num(r['latency_ms_uncached'], '.1f')} | {r['control_hz_cached']:.0f} | {_num(r['train_samples_per_s'], '.1f')} |"
         )
     return "\n".join(lines)

@@ -1,0 +1,83 @@
+"""Two or more closed-loop evaluations of the same episodes, compared episode by episode.
+
+    python recipes/compare_results.py results/moo-shipped/moo results/moo-seed1/moo-seed1
+
+Each argument is a `moo eval` output folder holding `episodes.jsonl` (the per-policy folder). The
+episodes are matched by (skill, split, variant, seed), so the comparison is paired: both policies
+met the same scenes. Prints, per skill and for the mean over skills and splits, each evaluation's
+success rate, and for each against the first the difference with a 95 % interval from a paired
+bootstrap over episodes (2,000 resamples), and the episodes only one of the two succeeded in.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+
+def load(folder: Path) -> dict[tuple, bool]:
+    path = folder / "episodes.jsonl"
+    if not path.exists():
+        sys.exit(f"{path}: not found; give the per-policy folder of a `moo eval --out` (the one holding episodes.jsonl)")
+    out = {}
+    for n, line in enumerate(path.read_text().splitlines(), 1):
+        try:
+            e = json.loads(line)
+            out[(e["skill"], e["split"], e.get("variant", "default"), int(e["seed"]))] = bool(e["success"])
+        except (ValueError, KeyError) as err:
+            sys.exit(f"{path}:{n}: not an episode record ({err})")
+    return out
+
+
+def bootstrap(diff: np.ndarray, groups: np.ndarray, rng: np.random.Generator, n: int = 2000) -> tuple[float, float]:
+    """95 % interval of the mean over groups of the per-group mean difference, resampling within groups."""
+    stats = []
+    idx = [np.flatnonzero(groups == g) for g in np.unique(groups)]
+    for _ in range(n):
+        stats.append(np.mean([diff[rng.choice(i, len(i))].mean() for i in idx]))
+    lo, hi = np.percentile(stats, [2.5, 97.5])
+    return float(lo), float(hi)
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("folders", nargs="+", type=Path, help="`moo eval` per-policy folders; the first is the baseline")
+    args = ap.parse_args()
+    if len(args.folders) < 2:
+        ap.error("give two or more evaluation folders")
+    runs = [load(f) for f in args.folders]
+    keys = sorted(set.intersection(*(set(r) for r in runs)))
+    if not keys:
+        sys.exit("the evaluations share no episodes (skill, split, variant, seed); evaluate with the same --episodes and --seed")
+    skills = list(dict.fromkeys(k[0] for k in keys))
+    succ = np.array([[r[k] for k in keys] for r in runs], float)
+    rng = np.random.default_rng(0)
+    names = [str(f) for f in args.folders]
+    print(f"{len(keys)} episodes in common; difference against {names[0]} (paired bootstrap 95 % interval); "
+          "+/-: episodes only this one / only the baseline succeeded in\n")
+    print("| skill | " + " | ".join(names) + " |")
+    print("|---|" + "---|" * len(names))
+    for skill in [*skills, None]:
+        sel = np.array([skill is None or k[0] == skill for k in keys])
+        groups = np.array([f"{k[0]}/{k[1]}" for k in keys])[sel]  # the mean is over skill x split cells
+        cells = []
+        for i, s in enumerate(succ):
+            rate = np.mean([s[sel][groups == g].mean() for g in np.unique(groups)])
+            if i == 0:
+                cells.append(f"{100 * rate:.0f} %")
+                continue
+            d = s[sel] - succ[0][sel]
+            lo, hi = bootstrap(d, groups, rng)
+            base = np.mean([succ[0][sel][groups == g].mean() for g in np.unique(groups)])
+            cells.append(f"{100 * rate:.0f} % ({100 * (rate - base):+.0f}, {100 * lo:+.0f} to {100 * hi:+.0f}; "
+                         f"+{int((d > 0).sum())}/-{int((d < 0).sum())})")
+        print(f"| {skill or '**mean**'} | " + " | ".join(cells) + " |")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
