@@ -247,6 +247,7 @@ def test_train_detector_resumes_where_it_stopped_and_refuses_another_recipe(tmp_
     st = torch.load(out / "train_state.pt", weights_only=False)
     cfg = json.loads((out / "config.json").read_text())
     assert st["step"] == cfg["train"]["steps"] == 3 and st["images"] == 6 and st["seconds"] > first["seconds"]
+    assert cfg["train"]["finished"] is True and cfg["train"]["budget"] == "3 steps"
     assert any(not torch.equal(v, first["model"][k]) for k, v in st["model"].items())  # the third step trained on
     assert st["optimizer"]["state"] and len(open(out / "metrics.csv").readline().split(",")) == 9
     assert main(base + ["--steps", "4", "--resume", "--hard-share", "0.1"]) == 2
@@ -254,6 +255,23 @@ def test_train_detector_resumes_where_it_stopped_and_refuses_another_recipe(tmp_
     assert "another recipe" in err and "--hard-share 0.5 -> 0.1" in err
     assert main(["train-detector", "--steps", "1", "--resume", "--out", str(tmp_path / "none")]) == 2
     assert "does not exist" in capsys.readouterr().err
+
+
+def test_an_unfinished_detector_run_leaves_loadable_weights_marked_unfinished(tmp_path):
+    import argparse
+    import json
+
+    from openmoo.detect.miniowl import MiniOwl, MiniOwlDetector
+    from openmoo.detect.training.train import _write_weights, add_arguments
+
+    p = argparse.ArgumentParser()
+    add_arguments(p)
+    args = p.parse_args(["--minutes", "180", "--out", str(tmp_path)])
+    _write_weights(tmp_path, args, MiniOwl(), step=400, images=12800, seconds=600.0, finished=False)
+    cfg = json.loads((tmp_path / "config.json").read_text())
+    assert cfg["train"]["finished"] is False and cfg["train"]["steps"] == 400 and cfg["train"]["budget"] == "180 min"
+    det = MiniOwlDetector.load(tmp_path)  # a run still training can be benchmarked at its last save
+    assert len(det.detect(np.zeros((128, 128, 3), np.uint8), ["An image of a red soda can"])) == 1
 
 
 def test_bf16_autocast_defaults_to_what_the_cpu_does_natively(monkeypatch):

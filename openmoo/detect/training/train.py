@@ -293,12 +293,24 @@ def train(args: argparse.Namespace) -> Path:
             log.flush()
         if step % args.save_every == 0:
             _save_state(state_path, args, model, ema, opt, step, images, time.perf_counter() - t0)
+            _write_weights(out, args, ema, step, images, time.perf_counter() - t0, finished=False)
     bar.close()
     log.close()
     seconds = time.perf_counter() - t0
     _save_state(state_path, args, model, ema, opt, step, images, seconds)
+    _write_weights(out, args, ema, step, images, seconds, finished=True)
+    return out
+
+
+def _write_weights(out: Path, args, ema: MiniOwl, step: int, images: int, seconds: float, finished: bool) -> None:
+    """The EMA weights as a miniowl folder (``config.json`` + ``model.safetensors``, written as one
+    unit): at every save of a run, so an unfinished run can be benchmarked, with ``train.finished``
+    false until its budget is spent."""
+    from safetensors.torch import save_file
+
+    from openmoo.checkpoint import CONFIG, WEIGHTS, write_folder
+
     state = {k: v.detach().contiguous() for k, v in ema.state_dict().items()}
-    save_file(state, str(out / "model.safetensors"))
     cfg = {
         "format_version": FORMAT_VERSION,
         "version": VERSION,
@@ -311,10 +323,11 @@ def train(args: argparse.Namespace) -> Path:
                   "steps": step, "images": images, "seconds": round(seconds, 1), "batch": args.batch, "lr": args.lr,
                   "bf16": args.bf16, "seed": args.seed, "scene_skills": args.scene_skills, "hard_share": args.hard_share,
                   "text_noise": args.text_noise, "procedural_share": args.procedural_share, "procedural_seed": args.procedural_seed,
-                  "procedural_objects": args.procedural_objects, "hard_negatives": args.hard_negatives, "lr_schedule": "200-step warm-up, cosine to 5 %", "trained_on": "CPU, 2 cores" if not torch.cuda.is_available() else "GPU"},
+                  "procedural_objects": args.procedural_objects, "hard_negatives": args.hard_negatives, "lr_schedule": "200-step warm-up, cosine to 5 %", "trained_on": "CPU, 2 cores" if not torch.cuda.is_available() else "GPU",
+                  "finished": finished, "budget": f"{args.steps} steps" if args.steps else f"{args.minutes:g} min"},
     }
-    (out / "config.json").write_text(json.dumps(cfg, indent=1))
-    return out
+    write_folder(out, {WEIGHTS: lambda path: save_file(state, str(path)),
+                       CONFIG: lambda path: path.write_text(json.dumps(cfg, indent=1))})
 
 
 TRAIN_STATE = "train_state.pt"
