@@ -33,6 +33,11 @@ def load(folder: Path) -> dict[tuple, bool]:
     return out
 
 
+def cell_mean(x: np.ndarray, groups: np.ndarray) -> float:
+    """The mean over groups (skill x split cells) of each group's mean of ``x``."""
+    return float(np.mean([x[groups == g].mean() for g in np.unique(groups)]))
+
+
 def bootstrap(diff: np.ndarray, groups: np.ndarray, rng: np.random.Generator, n: int = 2000) -> tuple[float, float]:
     """95 % interval of the mean over groups of the per-group mean difference, resampling within groups."""
     stats = []
@@ -64,15 +69,11 @@ def main() -> int:
     for skill in [*skills, None]:
         sel = np.array([skill is None or k[0] == skill for k in keys])
         groups = np.array([f"{k[0]}/{k[1]}" for k in keys])[sel]  # the mean is over skill x split cells
-        cells = []
-        for i, s in enumerate(succ):
-            rate = np.mean([s[sel][groups == g].mean() for g in np.unique(groups)])
-            if i == 0:
-                cells.append(f"{100 * rate:.0f} %")
-                continue
-            d = s[sel] - succ[0][sel]
+        base = cell_mean(succ[0][sel], groups)
+        cells = [f"{100 * base:.0f} %"]
+        for s in succ[1:]:
+            rate, d = cell_mean(s[sel], groups), s[sel] - succ[0][sel]
             lo, hi = bootstrap(d, groups, rng)
-            base = np.mean([succ[0][sel][groups == g].mean() for g in np.unique(groups)])
             cells.append(f"{100 * rate:.0f} % ({100 * (rate - base):+.0f}, {100 * lo:+.0f} to {100 * hi:+.0f}; "
                          f"+{int((d > 0).sum())}/-{int((d < 0).sum())})")
         print(f"| {skill or '**mean**'} | " + " | ".join(cells) + " |")

@@ -30,24 +30,31 @@ def _time(fn, min_time: float = 1.0, min_runs: int = 3) -> float:
     return (time.perf_counter() - t0) / runs
 
 
+def _started(p) -> tuple[np.ndarray, list[dict]]:
+    """Start an episode of policy ``p`` on random frames, its frame history full: (mask, history)."""
+    s = p.config.image_size
+    rng = np.random.default_rng(0)
+    mask = np.zeros((s, s), np.float32)
+    mask[s // 2, s // 3] = 1.0
+    p.reset("pick red soda can", mask if p.uses_mask else None, lang=rng.normal(size=384).astype(np.float32))
+    history = [_obs(s, rng) for _ in range(p.config.history)]
+    for o in history:
+        p.act(o)
+    return mask, history
+
+
+def _flops(fn) -> int:
+    with FlopCounterMode(display=False) as fc:
+        fn()
+    return fc.get_total_flops()
+
+
 def bench_preset(name: str, kind: str = "moo", train_batch: int = 8, train_steps: int = 3) -> dict:
     cfg = preset(name, kind)
     p = make_policy(cfg).eval()
     s, h = cfg.image_size, cfg.history
-    rng = np.random.default_rng(0)
-    mask = np.zeros((s, s), np.float32)
-    mask[s // 2, s // 3] = 1.0
-    lang = rng.normal(size=384).astype(np.float32)
-    p.reset("pick red soda can", mask if p.uses_mask else None, lang=lang)
-    history = [_obs(s, rng) for _ in range(h)]
-    for o in history:
-        p.act(o)
-    with FlopCounterMode(display=False) as fc:
-        p.act(history[-1])
-    flops_cached = fc.get_total_flops()
-    with FlopCounterMode(display=False) as fc:
-        p.act_uncached(history)
-    flops_uncached = fc.get_total_flops()
+    mask, history = _started(p)
+    flops_cached, flops_uncached = _flops(lambda: p.act(history[-1])), _flops(lambda: p.act_uncached(history))
     cached = _time(lambda: p.act(history[-1]))
     uncached = _time(lambda: p.act_uncached(history))
     # training throughput (windows of `history` frames)
@@ -89,21 +96,12 @@ def bench_preset(name: str, kind: str = "moo", train_batch: int = 8, train_steps
 def bench_trained(ref: str) -> dict:
     """Control-step cost of a trained policy as saved (its own history, tokens and members)."""
     p = load_named(ref).eval()
-    cfg = p.config
-    s = cfg.image_size
-    rng = np.random.default_rng(0)
-    mask = np.zeros((s, s), np.float32)
-    mask[s // 2, s // 3] = 1.0
-    p.reset("pick red soda can", mask if p.uses_mask else None, lang=rng.normal(size=384).astype(np.float32))
-    history = [_obs(s, rng) for _ in range(cfg.history)]
-    for o in history:
-        p.act(o)
-    with FlopCounterMode(display=False) as fc:
-        p.act(history[-1])
+    _, history = _started(p)
+    flops = _flops(lambda: p.act(history[-1]))
     cached = _time(lambda: p.act(history[-1]))
     members = len(getattr(p, "members", [])) or 1
-    return {"preset": f"{ref} ({members} members)" if members > 1 else ref, "kind": cfg.kind, "parameters": p.num_parameters(),
-            "gflops_per_step_cached": fc.get_total_flops() / 1e9, "gflops_per_step_uncached": None,
+    return {"preset": f"{ref} ({members} members)" if members > 1 else ref, "kind": p.config.kind, "parameters": p.num_parameters(),
+            "gflops_per_step_cached": flops / 1e9, "gflops_per_step_uncached": None,
             "latency_ms_cached": cached * 1e3, "latency_ms_uncached": None, "control_hz_cached": 1 / cached,
             "train_samples_per_s": None, "threads": torch.get_num_threads()}
 
