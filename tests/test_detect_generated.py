@@ -82,6 +82,28 @@ def test_attribute_negatives_share_one_attribute_and_describe_nothing_present():
     assert not describes(cat.get("red candle"), cat.get("red soda can"))  # another category: a fair negative
 
 
+def test_relations_answer_as_describes_and_attribute_negatives_do_draw_for_draw():
+    from openmoo.detect.training.scenes import Relations
+
+    cat = load_catalog()
+    gen = training_generated_objects(1, 400)
+    pool = list(cat) + gen
+    index = Relations(pool)
+    rng = np.random.default_rng(3)
+    for _ in range(40):
+        b = pool[rng.integers(len(pool))]
+        idx = rng.permutation(len(pool))[:150]
+        assert index.describes(b, idx).tolist() == [describes(pool[j], b) for j in idx]
+        assert index.describes(b, idx).tolist() == [describes(b, pool[j]) for j in idx]  # symmetric
+        present = [pool[j] for j in rng.permutation(len(pool))[: rng.integers(1, 4)]]
+        cands = [pool[j] for j in idx]
+        seed = int(rng.integers(1 << 30))
+        assert (attribute_negatives(present, cands, np.random.default_rng(seed), index)
+                == attribute_negatives(present, cands, np.random.default_rng(seed)))
+    with pytest.raises(ValueError, match="not among"):
+        index.indices([heldout_generated_objects(1)[0]])
+
+
 def test_generated_objects_render_in_scenes():
     gen = heldout_generated_objects(20)
     rng = np.random.default_rng(0)

@@ -91,10 +91,13 @@ def describes(a, b) -> bool:
     return a.id == b.id or (same_colour and (a.category == b.category or (generic and a.shape_word == b.shape_word)))
 
 
-def attribute_negatives(present: list, pool: list, rng: np.random.Generator) -> list:
+def attribute_negatives(present: list, pool: list, rng: np.random.Generator, index: Relations | None = None) -> list:
     """Hard negatives for the objects in a scene: per present object, an absent one of the same
     colour and another shape, and one of the same shape (category) and another colour; none of
-    them describes any present object (:func:`describes`)."""
+    them describes any present object (:func:`describes`). ``index``: a :class:`Relations` over
+    objects that include ``pool``, for the same answer (draw for draw) in array operations."""
+    if index is not None:
+        return index.attribute_negatives(present, pool, rng)
     from openmoo.catalog.colours import text_families as fam
 
     ok = [o for o in pool if not any(describes(o, p) for p in present)]
@@ -104,3 +107,64 @@ def attribute_negatives(present: list, pool: list, rng: np.random.Generator) -> 
         same_shape = [o for o in ok if o.category == p.category and not fam(o.color) & fam(p.color)]
         out += [pool_[rng.integers(len(pool_))] for pool_ in (same_colour, same_shape) if pool_]
     return list(dict.fromkeys(out))
+
+
+class Relations:
+    """:func:`describes` and :func:`attribute_negatives` over a fixed set of objects as array
+    operations: detector training asks them of thousands of candidate negatives per image (the
+    generated pool), which made choosing negatives cost as much as rendering. The answers are the
+    functions' own, in the same order, so the random draws that follow are the same."""
+
+    def __init__(self, objs: list):
+        from openmoo.catalog.colours import text_families
+
+        self.objs = list(objs)
+        self.pos = {o.id: i for i, o in enumerate(self.objs)}
+        if len(self.pos) != len(self.objs):
+            raise ValueError("Relations needs objects with distinct ids")
+        fams = sorted(set().union(*(text_families(o.color) for o in self.objs)))
+        self._bit = {f: 1 << k for k, f in enumerate(fams)}
+        self._codes = {key: {v: k for k, v in enumerate(sorted({getattr(o, key) for o in self.objs}))}
+                       for key in ("color", "category", "shape_word")}
+        self.fam = np.array([self._fam_bits(o) for o in self.objs], np.int64)
+        self.code = {key: np.array([c[getattr(o, key)] for o in self.objs], np.int64) for key, c in self._codes.items()}
+        self.generic = np.array([o.split == "generated" for o in self.objs])
+
+    def _fam_bits(self, o) -> int:
+        from openmoo.catalog.colours import text_families
+
+        return sum(self._bit.get(f, 0) for f in text_families(o.color))
+
+    def indices(self, objs: list) -> np.ndarray:
+        try:
+            return np.array([self.pos[o.id] for o in objs], np.int64)
+        except KeyError as e:
+            raise ValueError(f"object {e.args[0]!r} is not among the {len(self.objs)} objects of this index") from None
+
+    def describes(self, b, idx: np.ndarray) -> np.ndarray:
+        """describes(objs[j], b) (which is symmetric) for every j in ``idx``, as a bool array."""
+        code = {key: self._codes[key].get(getattr(b, key), -1) for key in self._codes}
+        same_colour = ((self.fam[idx] & self._fam_bits(b)) != 0) | (self.code["color"][idx] == code["color"])
+        generic = self.generic[idx] | (b.split == "generated")
+        same_kind = (self.code["category"][idx] == code["category"]) | (generic & (self.code["shape_word"][idx] == code["shape_word"]))
+        return (idx == self.pos.get(b.id, -1)) | (same_colour & same_kind)
+
+    def describes_any(self, objs: list, present: list) -> np.ndarray:
+        """For each of ``objs``: whether it describes any of ``present`` (or one of them it)."""
+        idx = self.indices(objs)
+        out = np.zeros(len(idx), bool)
+        for p in present:
+            out |= self.describes(p, idx)
+        return out
+
+    def attribute_negatives(self, present: list, pool: list, rng: np.random.Generator) -> list:
+        """:func:`attribute_negatives`, the same draws."""
+        idx = self.indices(pool)
+        ok = idx[~self.describes_any(pool, present)] if len(idx) else idx
+        out = []
+        for p in present:
+            shared = (self.fam[ok] & self._fam_bits(p)) != 0
+            same_colour = ok[shared & (self.code["shape_word"][ok] != self._codes["shape_word"].get(p.shape_word, -1))]
+            same_shape = ok[(self.code["category"][ok] == self._codes["category"].get(p.category, -1)) & ~shared]
+            out += [self.objs[int(c[rng.integers(len(c))])] for c in (same_colour, same_shape) if len(c)]
+        return list(dict.fromkeys(out))

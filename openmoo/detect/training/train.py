@@ -39,7 +39,7 @@ from openmoo.argtypes import non_negative_int, positive_int
 from openmoo.catalog import load_catalog
 from openmoo.detect.heldout import HELDOUT_GENERATOR_SEEDS, HELDOUT_OBJECTS, HELDOUT_PARAPHRASE, training_phrasings
 from openmoo.detect.miniowl import FORMAT_VERSION, MiniOwl, cxcywh_to_xyxy, exemplar_canvas, image_query_vector
-from openmoo.detect.training.scenes import (MIN_PIXELS, attribute_negatives, crop, describes, hard_distractors, render_scene,
+from openmoo.detect.training.scenes import (MIN_PIXELS, Relations, attribute_negatives, crop, hard_distractors, render_scene,
                                             training_generated_objects)
 
 VERSION = "3"  # bump when the recipe changes: detection caches are keyed by name-version (3: the fixed catalog descriptions)
@@ -74,13 +74,14 @@ class SceneStream(torch.utils.data.IterableDataset):
         objs = [cat.get(i) for i in self.obj_ids]
         generated = training_generated_objects(self.procedural_seed, self.procedural_objects) if self.procedural_share > 0 else []
         pool = objs + generated  # what negatives are drawn from on the new paths
+        index = Relations(pool) if generated or self.hard_negatives else None  # describes() over the pool, as arrays
         g, s, q_total = self.grid, self.image_size, self.pos + self.neg
         while True:
             skill = self.scene_skills[0] if len(self.scene_skills) == 1 else self.scene_skills[rng.integers(len(self.scene_skills))]
             if generated and rng.random() < self.procedural_share:  # a generated object with a same-colour and a same-shape one
                 target = generated[rng.integers(len(generated))]
-                fill = [o for o in objs if not describes(target, o) and not describes(o, target)]
-                extra = attribute_negatives([target], generated + fill, rng)
+                fill = [objs[j] for j in np.flatnonzero(~index.describes(target, np.arange(len(objs))))]  # describes is symmetric
+                extra = attribute_negatives([target], generated + fill, rng, index)
                 rgb, seg, scene = render_scene(fill, rng, s, first=target, extra=extra, skill=skill)
             elif rng.random() < self.hard_share:  # the benchmark's kind of scene: a same-colour and a same-category distractor
                 target = objs[rng.integers(len(objs))]
@@ -113,7 +114,7 @@ class SceneStream(torch.utils.data.IterableDataset):
                 box[k] = [(xs.min() + xs.max() + 1) / 2 / s, cy / s, (xs.max() + 1 - xs.min()) / s, (ys.max() + 1 - ys.min()) / s]
                 k += 1
             if self.hard_negatives or generated:
-                negatives = self._negatives(scene, queried, pool, rng, q_total - k)
+                negatives = self._negatives(scene, queried, index, rng, q_total - k)
             else:  # the shipped recipe, draw for draw
                 negatives = self._catalog_negatives(scene, objs, rng, q_total - k)
             for o in negatives:
@@ -137,14 +138,16 @@ class SceneStream(torch.utils.data.IterableDataset):
         absent = hard[: n // 2] + [j for j in absent if j not in hard[: n // 2]]
         return [objs[j] for j in absent[:n]]
 
-    def _negatives(self, scene: list, queried: list, pool: list, rng: np.random.Generator, n: int) -> list:
-        """Absent objects of the pool (catalog and generated) that describe nothing present: with
-        ``hard_negatives`` first (up to half of them, as the shipped recipe's hard half) a same-colour
-        other-shape and a same-shape other-colour one per queried object, then random ones."""
-        sample = [pool[j] for j in rng.permutation(len(pool))[:NEGATIVE_CANDIDATES]]
-        ok = [o for o in sample if not any(describes(o, p) or describes(p, o) for p in scene)]
-        hard = attribute_negatives(queried, ok, rng)[: n // 2] if self.hard_negatives else []
-        return (hard + [o for o in ok if o not in hard])[:n]
+    def _negatives(self, scene: list, queried: list, index: Relations, rng: np.random.Generator, n: int) -> list:
+        """Absent objects of the pool (``index.objs``: catalog and generated) that describe nothing
+        present: with ``hard_negatives`` first (up to half of them, as the shipped recipe's hard half)
+        a same-colour other-shape and a same-shape other-colour one per queried object, then random ones."""
+        pool = index.objs
+        sample = rng.permutation(len(pool))[:NEGATIVE_CANDIDATES]
+        ok = [pool[j] for j in sample[~index.describes_any([pool[j] for j in sample], scene)]]
+        hard = attribute_negatives(queried, ok, rng, index)[: n // 2] if self.hard_negatives else []
+        taken = {o.id for o in hard}
+        return (hard + [o for o in ok if o.id not in taken])[:n]
 
 
 def giou(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
