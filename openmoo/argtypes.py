@@ -27,6 +27,17 @@ def positive_int(text: str) -> int:
     return _int_at_least(text, 1, "a whole number >= 1")
 
 
+def non_negative_float(text: str) -> float:
+    """Weights that may be 0 but not negative (--aux-goal, ...)."""
+    try:
+        value = float(text)
+    except ValueError:
+        value = None
+    if value is None or not math.isfinite(value) or value < 0:
+        raise argparse.ArgumentTypeError(f"expected a finite number >= 0, got {text!r}")
+    return value
+
+
 def non_empty(example: str):
     """A text argument that must say something, e.g. a detector query."""
 

@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from openmoo.argtypes import non_negative_int, positive_int
+from openmoo.argtypes import non_negative_float, non_negative_int, positive_int
 from openmoo.data.dataset import Dataset
 from openmoo.policy import POLICY_CLASSES, PRESETS, TokenPolicy, load_policy, make_policy, preset, save_policy, train_seconds
 from openmoo.windows import METRICS, ValidationSet, WindowSource, dataset_langs, dataset_masks, episode_labels
@@ -97,7 +97,7 @@ def train(args: argparse.Namespace) -> Path:
                           shares=args.data_share, chunk=cfg.chunk, failed_steps=args.failed_steps)
     loader = torch.utils.data.DataLoader(source, batch_size=args.batch, num_workers=args.loader_workers)
     metrics_path = out / "metrics.csv"
-    columns = TRAIN_COLUMNS + (val_columns(val) if val is not None else [])
+    columns = TRAIN_COLUMNS + (["goal_loss"] if cfg.aux_goal > 0 else []) + (val_columns(val, cfg.aux_goal > 0) if val is not None else [])
     log = MetricsLog(metrics_path, columns, resumed_step=step) if rank == 0 else None
     writer = _tensorboard(out) if rank == 0 else None
 
@@ -132,7 +132,8 @@ def train(args: argparse.Namespace) -> Path:
             bar.set_postfix(loss=f"{res['loss'].item():.3f}", acc=f"{res['token_accuracy'].item():.2f}", samples_s=f"{rate:.0f}")
             validate = val is not None and (step % args.val_every == 0 or step == args.steps)
             if step % args.log_every == 0 or step == args.steps or validate:
-                row = {"step": step, **{k: round(res[k].item(), 5) for k in ("loss", "action_loss", "terminate_loss", "token_accuracy")},
+                row = {"step": step, **{k: round(res[k].item(), 5) for k in ("loss", "action_loss", "terminate_loss", "token_accuracy", "goal_loss")
+                                        if k in res},
                        "lr": opt.param_groups[0]["lr"], "samples_per_s": round(rate, 1), "elapsed_s": round(time.perf_counter() - t0, 1),
                        "train_minutes": round((_prior_seconds(policy) + time.perf_counter() - t0) / 60, 2)}
                 if validate:
@@ -165,9 +166,10 @@ def train(args: argparse.Namespace) -> Path:
 TRAIN_COLUMNS = ["step", "loss", "action_loss", "terminate_loss", "token_accuracy", "lr", "samples_per_s", "elapsed_s", "train_minutes"]
 
 
-def val_columns(val: ValidationSet) -> list[str]:
+def val_columns(val: ValidationSet, goal: bool = False) -> list[str]:
     skills = sorted({val.skills[i] for i, _ in val.pairs})
-    return [f"val_{k}" for k in METRICS] + [f"val_{s}/{k}" for s in skills for k in METRICS]
+    metrics = METRICS + (("goal_cm",) if goal else ())
+    return [f"val_{k}" for k in metrics] + [f"val_{s}/{k}" for s in skills for k in metrics]
 
 
 class MetricsLog:
@@ -227,7 +229,7 @@ class TrainingError(RuntimeError):
 STATE = "train_state.pt"
 # the flags that define the model; on --resume they must agree with the checkpoint (or be left out)
 MODEL_FLAGS = {"policy": "moo", "preset": "moo-cpu", "history": 6, "gripper_token": False, "chunk": 1, "proprio_bands": 0,
-               "gripper_crop": 0}
+               "gripper_crop": 0, "aux_goal": 0.0}
 
 
 def _start(args, out: Path, device: str):
@@ -250,7 +252,7 @@ def _start(args, out: Path, device: str):
                 setattr(args, flag, default)
         policy = make_policy(preset(args.preset, args.policy, history=args.history, gripper_token=args.gripper_token,
                                     chunk=args.chunk, proprio_bands=args.proprio_bands,
-                                    gripper_crop=args.gripper_crop)).to(device)
+                                    gripper_crop=args.gripper_crop, aux_goal=args.aux_goal)).to(device)
         return policy, 0, None
     finish(out)  # a save killed after it committed is completed, one killed before is discarded
     policy = load_policy(out, device).train()
@@ -290,8 +292,10 @@ def _check_flags(args, policy, out: Path) -> None:
         wrong.append(f"--proprio-bands {given['proprio_bands']} (the run has {cfg.proprio_bands})")
     if given.get("gripper_crop", cfg.gripper_crop) != cfg.gripper_crop:
         wrong.append(f"--gripper-crop {given['gripper_crop']} (the run has {cfg.gripper_crop})")
+    if given.get("aux_goal", cfg.aux_goal) != cfg.aux_goal:
+        wrong.append(f"--aux-goal {given['aux_goal']} (the run has {cfg.aux_goal})")
     arch = {"history": cfg.history, "gripper_token": cfg.gripper_token, "chunk": cfg.chunk,
-            "proprio_bands": cfg.proprio_bands, "gripper_crop": cfg.gripper_crop}  # the config's model flags
+            "proprio_bands": cfg.proprio_bands, "gripper_crop": cfg.gripper_crop, "aux_goal": cfg.aux_goal}  # the config's model flags
     if "preset" in given and preset(given["preset"], cfg.kind, **arch).to_dict() != cfg.to_dict():
         wrong.append(f"--preset {given['preset']} (the run's architecture differs from it)")
     trained_with = policy.meta.get("detector")
@@ -343,6 +347,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--gripper-crop", type=non_negative_int, metavar="PIXELS",
                    help="add a token from a PIXELS x PIXELS crop of the full-resolution frame around the gripper, a multiple "
                         "of 8 (default 0: none; PolicyConfig.gripper_crop)")
+    p.add_argument("--aux-goal", type=non_negative_float, metavar="WEIGHT",
+                   help="train an auxiliary target with this loss weight: where the hand will be at the next jaw change (the "
+                        "grasp or release point), relative to it, in cm (default 0: none; PolicyConfig.aux_goal)")
     p.add_argument("--detector", default="miniowl",
                    help="masks from this detector on each first frame: a backend of `moo detect`, oracle (ground truth), "
                         "none (all-zero masks, the no-grounding control), or a miniowl weights folder")

@@ -14,6 +14,8 @@ expert's label at every step of episodes it never trained on. Per skill and over
     grip_acc     share of steps whose jaw command (open / closed) matches the label's
     term_acc     share of steps whose terminate token matches the label's
     term_recall  share of the labels' terminate steps the policy also ends on
+    goal_cm      (policies with the auxiliary goal head) mean distance between its predicted and the
+                 labelled goal (goal_targets), centimetres
 """
 
 from __future__ import annotations
@@ -87,8 +89,29 @@ def dataset_langs(ds: Dataset, policy) -> np.ndarray:
 
 
 def episode_labels(ds: Dataset) -> dict[str, np.ndarray]:
-    """Every step's proprio, action (float) and terminate, concatenated in frame-store order."""
-    return {k: np.concatenate([ds.episode(i).array(k) for i in range(len(ds))]) for k in ("proprio", "action", "terminate")}
+    """Every step's proprio, action (float), terminate and goal (goal_targets), concatenated in
+    frame-store order."""
+    labels = {k: np.concatenate([ds.episode(i).array(k) for i in range(len(ds))]) for k in ("proprio", "action", "terminate")}
+    lengths = [ds.episode(i).steps for i in range(len(ds))]
+    labels["goal"] = goal_targets(labels["proprio"], labels["action"], np.concatenate([[0], np.cumsum(lengths)]).astype(np.int64))
+    return labels
+
+
+def goal_targets(proprio: np.ndarray, action: np.ndarray, offsets: np.ndarray) -> np.ndarray:
+    """The auxiliary goal of every step (``PolicyConfig.aux_goal``): where the hand is at the next
+    step whose jaw command (open / closed) differs from this step's (the grasp before a grasp, the
+    release while carrying), or at the episode's last step after its last change, minus where it
+    is now. proprio (N, 8), action (N, 7) float, offsets (episodes + 1,) -> (N, 3) float32, metres."""
+    pos = proprio[:, :3]
+    closed = action[:, 6] > 0.5
+    out = np.zeros((len(proprio), 3), np.float32)
+    for a, b in zip(offsets[:-1], offsets[1:]):
+        target = b - 1
+        for t in range(b - 1, a - 1, -1):
+            if t + 1 < b and closed[t + 1] != closed[t]:
+                target = t + 1
+            out[t] = pos[target] - pos[t]
+    return out
 
 
 # ------------------------------------------------------------------------------ training windows
@@ -153,6 +176,7 @@ class WindowSource(torch.utils.data.IterableDataset):
                 "lang": torch.from_numpy(self.langs[first + i]),
                 "proprio": torch.from_numpy(labels["proprio"][rows]),
                 "terminate": torch.from_numpy(labels["terminate"][rows]),
+                "goal": torch.from_numpy(labels["goal"][rows]),
                 "valid": torch.from_numpy(~pad),
             }
             if self.chunk > 1:
@@ -226,18 +250,28 @@ class ValidationSet:
         was_training = policy.training
         policy.eval()
         device = next(policy.parameters()).device
-        pred, term = [], []
+        goal_head = getattr(policy, "goal_head", None)
+        pred, term, goal = [], [], []
         for k in range(0, len(self.pairs), batch_size):
             batch = self._batch(self.pairs[k : k + batch_size], device)
             if not policy.uses_mask:
                 batch.pop("mask")
-            a_logits, t_logits = policy.window_logits(batch)
+            h = policy.window_summary(batch)
+            a_logits, t_logits = policy.head(h)
             pred.append(policy.tokenizer.decode(a_logits[:, -1, 0].argmax(-1).cpu().numpy()))  # the step's own action
             term.append(t_logits[:, -1].argmax(-1).cpu().numpy())
+            if goal_head is not None:
+                goal.append(goal_head(h[:, -1]).float().cpu().numpy() / 100)
         policy.train(was_training)
         rows = np.array([self.offsets[i] + t for i, t in self.pairs])
-        return step_metrics(np.concatenate(pred), np.concatenate(term), self.labels["action"][rows],
-                            self.labels["terminate"][rows], [self.skills[i] for i, _ in self.pairs])
+        skills = [self.skills[i] for i, _ in self.pairs]
+        out = step_metrics(np.concatenate(pred), np.concatenate(term), self.labels["action"][rows], self.labels["terminate"][rows], skills)
+        if goal:
+            err = np.linalg.norm(np.concatenate(goal) - self.labels["goal"][rows], axis=1) * 100
+            sk = np.asarray(skills)
+            out["goal_cm"] = float(err.mean())
+            out |= {f"{s}/goal_cm": float(err[sk == s].mean()) for s in sorted(set(skills))}
+        return out
 
 
 def step_metrics(pred: np.ndarray, pred_term: np.ndarray, label: np.ndarray, label_term: np.ndarray, skills: list[str]) -> dict[str, float]:

@@ -26,8 +26,9 @@ def _train_cmd(data, out, *extra):
 @pytest.mark.parametrize("kind", ["moo", "rt1", "vima_like"])
 def test_train_writes_checkpoint_metrics_and_resumes(data, tmp_path, kind):
     out = tmp_path / kind
-    # MOO also with action chunking, Fourier proprio and the gripper crop
-    chunk = ["--chunk", "2", "--proprio-bands", "2", "--gripper-crop", "16"] if kind == "moo" else []
+    # MOO also with action chunking, Fourier proprio, the gripper crop and the auxiliary goal
+    chunk = ["--chunk", "2", "--proprio-bands", "2", "--gripper-crop", "16", "--aux-goal", "0.1"] if kind == "moo" else []
+    chunk += ["--val-data", str(data), "--val-every", "2"] if kind != "rt1" else []  # teacher-forced validation at steps 2 and 4
     subprocess.run(_train_cmd(data, out, "--policy", kind, "--augment", "--detector", "oracle", *chunk), check=True, capture_output=True)
     meta = json.loads((out / "config.json").read_text())
     assert meta["steps"] == 4 and meta["config"]["kind"] == kind and meta["dataset_episodes"] == 3
@@ -36,10 +37,22 @@ def test_train_writes_checkpoint_metrics_and_resumes(data, tmp_path, kind):
     p = load_policy(out)
     assert p.config.history == 2 and p.config.chunk == (2 if kind == "moo" else 1)
     assert p.config.proprio_bands == (2 if kind == "moo" else 0) and p.config.gripper_crop == (16 if kind == "moo" else 0)
+    assert p.config.aux_goal == (0.1 if kind == "moo" else 0) and (p.goal_head is not None) == (kind == "moo")
+    assert all(float(r["goal_loss"]) > 0 for r in rows) if kind == "moo" else "goal_loss" not in rows[0]
+    if kind != "rt1":  # every validation metric, over all steps and per skill, and the goal error where there is a goal head
+        for r in rows:
+            skills = {k.split("/")[0][4:] for k in r if k.startswith("val_") and "/" in k}
+            assert skills and skills <= {"pick", "move_near"}
+            for m in ("trans_cm", "trans_rel", "rot_deg", "grip_acc", "term_acc", *(f"{s}/trans_cm" for s in skills)):
+                assert float(r[f"val_{m}"]) >= 0, m
+            assert 0 <= float(r["val_grip_acc"]) <= 1
+            goal = ["val_goal_cm", *(f"val_{s}/goal_cm" for s in skills)]
+            assert all(float(r[k]) > 0 for k in goal) if kind == "moo" else not set(goal) & set(r)
     if kind == "moo":  # a model flag that contradicts the run is refused on --resume, naming it
-        r = subprocess.run(_train_cmd(data, out, "--resume", "--detector", "oracle", "--proprio-bands", "3", "--gripper-crop", "8"),
-                           capture_output=True, text=True)
+        r = subprocess.run(_train_cmd(data, out, "--resume", "--detector", "oracle", "--proprio-bands", "3", "--gripper-crop", "8",
+                                      "--aux-goal", "0.5"), capture_output=True, text=True)
         assert r.returncode != 0 and "--proprio-bands 3 (the run has 2)" in r.stderr and "--gripper-crop 8 (the run has 16)" in r.stderr
+        assert "--aux-goal 0.5 (the run has 0.1)" in r.stderr
     subprocess.run(_train_cmd(data, out, "--policy", kind, "--resume", "--detector", "oracle") + ["--steps", "6"], check=True, capture_output=True)
     resumed = json.loads((out / "config.json").read_text())
     assert resumed["steps"] == 6 and resumed["train_seconds"] > meta["train_seconds"] >= meta["train_seconds_this_run"]
@@ -74,6 +87,51 @@ def test_chunked_windows_carry_the_next_actions_of_the_same_episode(data):
         assert hits, "a chunk that is not the next actions of one episode"
         seen_end += not valid[-1].all()
     assert seen_end  # windows near an episode's end mark the steps past it
+
+
+def test_step_metrics_of_a_known_prediction():
+    import numpy as np
+
+    from openmoo.windows import step_metrics
+
+    label = np.zeros((4, 7), np.float32)
+    label[:, 0] = 0.02  # 2 cm per step
+    label[2:, 6] = 1
+    pred = label.copy()
+    pred[0, 0] = 0.03  # 1 cm off on one step
+    pred[3, 6] = 0  # the jaw wrong on one step
+    m = step_metrics(pred, np.array([0, 0, 0, 0]), label, np.array([0, 0, 0, 1]), ["pick", "pick", "knock_over", "knock_over"])
+    assert m["trans_cm"] == pytest.approx(0.25) and m["trans_rel"] == pytest.approx(0.125)
+    assert m["pick/trans_cm"] == pytest.approx(0.5) and m["knock_over/trans_cm"] == pytest.approx(0)
+    assert m["grip_acc"] == 0.75 and m["knock_over/grip_acc"] == 0.5 and m["term_acc"] == 0.75
+    assert m["term_recall"] == 0 and np.isnan(m["pick/term_recall"])  # pick's steps hold no terminate label
+
+
+def test_goal_targets_point_at_the_hand_where_the_jaw_command_next_changes(data):
+    import numpy as np
+
+    from openmoo.data import Dataset
+    from openmoo.windows import episode_labels, goal_targets
+
+    ds = Dataset(data)
+    labels = episode_labels(ds)
+    offset = 0
+    for i in range(len(ds)):
+        ep = ds.episode(i)
+        pos, closed = ep.array("proprio")[:, :3], ep.array("action")[:, 6] > 0.5
+        changes = [s for s in range(1, ep.steps) if closed[s] != closed[s - 1]]
+        assert changes, "every pick and move-near demonstration closes the jaw"
+        for t in range(ep.steps):
+            target = next((s for s in changes if s > t), ep.steps - 1)
+            np.testing.assert_allclose(labels["goal"][offset + t], pos[target] - pos[t], atol=1e-6)
+        assert np.abs(labels["goal"][offset + changes[0] - 1]).sum() > 0  # the step before the grasp still has a way to go
+        offset += ep.steps
+    # a hand-made episode: open, open, closed, closed, open; the last step is its own goal
+    proprio = np.zeros((5, 8), np.float32)
+    proprio[:, 0] = [0, 1, 2, 3, 4]
+    action = np.zeros((5, 7), np.float32)
+    action[2:4, 6] = 1
+    np.testing.assert_allclose(goal_targets(proprio, action, np.array([0, 5]))[:, 0], [2, 1, 2, 1, 0])
 
 
 def test_ddp_two_processes_on_gloo_with_the_detector_in_the_loop(data, tmp_path):

@@ -74,6 +74,11 @@ class PolicyConfig:
     # ensemble_decay = inf acts on the newest prediction alone). 1 = RT-1's one-step head.
     chunk: int = 1
     ensemble_decay: float = 0.5
+    # > 0: an auxiliary target in training, weighted by this: from each frame's summary, where the
+    # hand will be when the jaw command next changes (the grasp point before a grasp, the release
+    # point while carrying; the episode's last step after the last change), relative to the hand
+    # now, in centimetres (Huber loss). A linear head that acting never runs (see goal_targets)
+    aux_goal: float = 0.0
     bins: int = BINS
     version: int = CHECKPOINT_VERSION
 
@@ -86,6 +91,8 @@ class PolicyConfig:
             raise ValueError(f"downsample must be >= 1 and leave a multiple of 16 pixels, got {self.downsample} for {self.image_size}")
         if self.history < 1 or self.tokens < 1 or not 1 <= self.stages <= 7:
             raise ValueError("history and tokens must be >= 1, stages in 1..7")
+        if not self.aux_goal >= 0:
+            raise ValueError(f"aux_goal must be >= 0 (a loss weight), got {self.aux_goal}")
         if self.chunk < 1 or not self.ensemble_decay >= 0:
             raise ValueError(f"chunk must be >= 1 and ensemble_decay >= 0, got {self.chunk} and {self.ensemble_decay}")
         if self.gripper_crop and (self.gripper_crop < 8 or self.gripper_crop % 8 or self.gripper_crop > self.image_size):
@@ -104,29 +111,49 @@ def soft_labels(tokens: torch.Tensor, bins: int, sigma: float) -> torch.Tensor:
     return w / w.sum(-1, keepdim=True)
 
 
-def mask_readout(mask: torch.Tensor, feats: torch.Tensor | None = None) -> torch.Tensor:
+def mask_readout(mask: torch.Tensor, feats: torch.Tensor | None = None, dots: torch.Tensor | None = None,
+                 cells: torch.Tensor | None = None) -> torch.Tensor:
     """Read the mask's dots: per value in MASK_VALUES, [features pooled at the dot's cell of
     ``feats`` (if given), the dot's x, y in [-1, 1], present (0/1)].
 
-    mask (N, H, W), feats (N, C, h, w) -> (N, 2, C + 3). An absent dot (one-object skills) gives zeros."""
-    n, hh, ww = mask.shape
+    mask (N, H, W), feats (N, C, h, w) -> (N, 2, C + 3). An absent dot (one-object skills) gives zeros.
+    ``dots`` (:func:`dot_positions`) and ``cells`` (:func:`dot_cells`) may be given when already
+    computed for this mask (an episode's mask does not change)."""
+    dots = dot_positions(mask) if dots is None else dots
+    if feats is None:
+        return dots
+    cells = dot_cells(mask, feats.shape[-2:]) if cells is None else cells
+    pooled = torch.einsum("nkhw,nchw->nkc", cells.to(feats.dtype), feats)
+    return torch.cat([pooled, dots.to(feats.dtype)], 2)
+
+
+def _dot_pixels(mask: torch.Tensor) -> list[torch.Tensor]:
+    return [((mask - value).abs() < 0.25).float() for value in MASK_VALUES]  # per value (N, H, W)
+
+
+def dot_positions(mask: torch.Tensor) -> torch.Tensor:
+    """mask (N, H, W) -> (N, 2, 3): per value in MASK_VALUES the dot's x, y in [-1, 1] over pixel
+    centres and its presence (0/1); zeros for an absent dot."""
+    _, hh, ww = mask.shape
     ys = torch.linspace(-1, 1, hh, device=mask.device)
     xs = torch.linspace(-1, 1, ww, device=mask.device)
     out = []
-    for value in MASK_VALUES:
-        sel = ((mask - value).abs() < 0.25).float()  # (N, H, W)
+    for sel in _dot_pixels(mask):
         cnt = sel.sum((1, 2))
-        present = (cnt > 0).float()
         x = (sel.sum(1) * xs).sum(1) / cnt.clamp(min=1)
         y = (sel.sum(2) * ys).sum(1) / cnt.clamp(min=1)
-        parts = []
-        if feats is not None:
-            g = F.adaptive_max_pool2d(sel[:, None], feats.shape[-2:])[:, 0]
-            g = g / g.sum((1, 2), keepdim=True).clamp(min=1)
-            parts.append(torch.einsum("nhw,nchw->nc", g.to(feats.dtype), feats))
-        parts.append(torch.stack([x, y, present], 1).to(feats.dtype if feats is not None else mask.dtype))
-        out.append(torch.cat(parts, 1))
-    return torch.stack(out, 1)
+        out.append(torch.stack([x, y, (cnt > 0).float()], 1))
+    return torch.stack(out, 1).to(mask.dtype)
+
+
+def dot_cells(mask: torch.Tensor, size: tuple[int, int]) -> torch.Tensor:
+    """mask (N, H, W) -> (N, 2, h, w): per value in MASK_VALUES the cells of an h x w feature map
+    that hold the dot, as pooling weights summing to 1 (all zero for an absent dot)."""
+    cells = []
+    for sel in _dot_pixels(mask):
+        g = F.adaptive_max_pool2d(sel[:, None], tuple(size))[:, 0]
+        cells.append(g / g.sum((1, 2), keepdim=True).clamp(min=1))
+    return torch.stack(cells, 1)
 
 
 PROPRIO_WAVELENGTH = 0.64  # metres: the longest wavelength of the proprioception's Fourier features
@@ -159,16 +186,19 @@ def gripper_xy(proprio: torch.Tensor, image_size: int) -> torch.Tensor:
     return xy.clamp(-1.5, 1.5)
 
 
-def gripper_readout(proprio: torch.Tensor, mask: torch.Tensor | None, feats: torch.Tensor, image_size: int) -> torch.Tensor:
+def gripper_readout(proprio: torch.Tensor, mask: torch.Tensor | None, feats: torch.Tensor, image_size: int,
+                    dots: torch.Tensor | None = None) -> torch.Tensor:
     """Where the gripper is in the image, and where the mask's dots are from it.
 
     proprio (N, 8) (TCP position first), mask (N, H, W) or None, feats (N, C, h, w) ->
     (N, C + 2 + 3 * 2): features sampled at the gripper's pixel, its x, y in [-1, 1] (the mask
-    readout's coordinates), and per dot its offset (dx, dy) from the gripper and its presence."""
+    readout's coordinates), and per dot its offset (dx, dy) from the gripper and its presence.
+    ``dots``: the mask's :func:`dot_positions`, when already computed."""
     xy = gripper_xy(proprio, image_size)
     at = F.grid_sample(feats, xy.to(feats.dtype)[:, None, None], align_corners=True)[:, :, 0, 0]  # (N, C)
     parts = [at, xy.to(feats.dtype)]
-    dots = mask_readout(mask)[..., -3:] if mask is not None else torch.zeros(len(proprio), len(MASK_VALUES), 3, device=proprio.device)
+    if dots is None:
+        dots = dot_positions(mask) if mask is not None else torch.zeros(len(proprio), len(MASK_VALUES), 3, device=proprio.device)
     for k in range(len(MASK_VALUES)):
         present = dots[:, k, 2:3].to(feats.dtype)
         parts += [(dots[:, k, :2].to(feats.dtype) - parts[1]) * present, present]
@@ -211,6 +241,7 @@ class TokenPolicy(nn.Module):
                              + (1 if c.gripper_token else 0) + (1 if c.gripper_crop else 0))
         self.transformer = FrameTransformer(c.transformer, c.history, self.frame_tokens, cross_attention=self.cross_attention)
         self.head = ActionHead(d, ACTION_DIMS, c.bins, c.chunk)
+        self.goal_head = nn.Linear(d, 3) if c.aux_goal > 0 else None  # training only: the auxiliary goal, cm
         self.tokenizer = ActionTokenizer(bins=c.bins)
         self.register_buffer("rgb_mean", torch.tensor([0.485, 0.456, 0.406]).view(1, 3, 1, 1), persistent=False)
         self.register_buffer("rgb_std", torch.tensor([0.229, 0.224, 0.225]).view(1, 3, 1, 1), persistent=False)
@@ -227,44 +258,66 @@ class TokenPolicy(nn.Module):
         return None
 
     # ---------------------------------------------------------------- encoding
-    def _image_input(self, rgb: torch.Tensor, mask: torch.Tensor | None) -> tuple[torch.Tensor, torch.Tensor]:
-        """rgb (N, H, W, 3) uint8, mask (N, H, W) float -> the encoder's input (N, C_in, H/k, W/k)
-        (k = ``downsample``; RGB, pixel coordinates, mask) and, where the policy has a gripper crop,
-        the full-resolution (N, 3 [+ 1], H, W) RGB (+ dilated mask) it reads (else None)."""
+    def mask_inputs(self, mask: torch.Tensor | None) -> dict | None:
+        """Everything the encoder reads from a mask alone, (N, H, W) -> the mask, its dilated
+        full-resolution channel, that channel at the encoder's resolution, its dots' positions and
+        (filled on first use, per feature-map size) their cells. An episode's mask does not change,
+        so acting computes this once per episode; training, once per batch."""
+        if mask is None:
+            return None
+        prep = {"mask": mask, "dots": dot_positions(mask), "cells": {}, "full": None, "channel": None}
+        if self.uses_mask and self.mask_in_image:
+            full = self.dilate(mask)[:, None]
+            k = self.config.downsample
+            prep["full"], prep["channel"] = full, (F.max_pool2d(full, k) if k > 1 else full)  # a dot survives downsampling
+        return prep
+
+    def _image_input(self, rgb: torch.Tensor, prep: dict | None) -> tuple[torch.Tensor, torch.Tensor]:
+        """rgb (N, H, W, 3) uint8, ``prep`` (:meth:`mask_inputs`) -> the encoder's input
+        (N, C_in, H/k, W/k) (k = ``downsample``; RGB, pixel coordinates, mask) and, where the policy
+        has a gripper crop, the full-resolution (N, 3 [+ 1], H, W) RGB (+ dilated mask) it reads (else None)."""
         n, h, w, _ = rgb.shape
         s = self.config.image_size
         if (h, w) != (s, s):
             raise ValueError(f"images must be {s}x{s} (this policy's image_size), got {h}x{w}")
         full = [(rgb.permute(0, 3, 1, 2).float() / 255.0 - self.rgb_mean) / self.rgb_std]
         if self.uses_mask and self.mask_in_image:
-            if mask is None:
+            if prep is None:
                 raise ValueError(f"a {self.config.kind} policy needs an object mask")
-            full.append(self.dilate(mask)[:, None])
+            full.append(prep["full"].expand(n, -1, -1, -1))
         k = self.config.downsample
         x = full[0] if k == 1 else F.avg_pool2d(full[0], k)
         parts = [x, coord_channels(n, h // k, w // k, x.device, x.dtype)]
         if len(full) > 1:
-            parts.append(F.max_pool2d(full[1], k) if k > 1 else full[1])  # a dot survives downsampling
+            parts.append(prep["channel"].expand(n, -1, -1, -1))
         return torch.cat(parts, 1), torch.cat(full, 1) if self.crop_encoder is not None else None
 
     def dilate(self, mask: torch.Tensor) -> torch.Tensor:
         k = self.config.mask_dilation
         return F.max_pool2d(mask[:, None], k, 1, k // 2)[:, 0] if k > 1 else mask
 
-    def encode(self, rgb: torch.Tensor, mask: torch.Tensor | None, lang: torch.Tensor, proprio: torch.Tensor | None) -> torch.Tensor:
-        """One token set per frame: (N, H, W, 3) -> (N, S', D). N frames, each with its mask and lang row."""
-        x, full = self._image_input(rgb, mask)
-        feats = self.encoder(x, lang)
+    def encode(self, rgb: torch.Tensor, mask: torch.Tensor | None, lang: torch.Tensor, proprio: torch.Tensor | None,
+               prep: dict | None = None, film: list | None = None) -> torch.Tensor:
+        """One token set per frame: (N, H, W, 3) -> (N, S', D). N frames, each with its mask and lang
+        row. ``prep`` (:meth:`mask_inputs` of ``mask``) and ``film`` (the encoder's ``film_params``
+        of ``lang``), when already computed: at run time, once per episode."""
+        prep = self.mask_inputs(mask) if prep is None else prep
+        x, full = self._image_input(rgb, prep)
+        feats = self.encoder(x, lang, film)
         n, _, h, w = feats.shape
         if self.config.feature_coords:
             feats = torch.cat([feats, coord_channels(n, h, w, feats.device, feats.dtype)], 1)
         tok = self.proj(self.token_learner(feats))
         if self.frame_mask_tokens:
-            tok = torch.cat([tok, self.mask_proj(mask_readout(mask, feats))], 1)
+            cells = prep["cells"].get((h, w))
+            if cells is None:
+                cells = prep["cells"][(h, w)] = dot_cells(prep["mask"], (h, w))
+            tok = torch.cat([tok, self.mask_proj(mask_readout(prep["mask"], feats, prep["dots"], cells))], 1)
         if self.proprio is not None:
             tok = torch.cat([tok, self.proprio(proprio_features(proprio, self.config.proprio_bands))[:, None]], 1)
         if self.gripper_proj is not None:
-            tok = torch.cat([tok, self.gripper_proj(gripper_readout(proprio, mask, feats, self.config.image_size))[:, None]], 1)
+            dots = prep["dots"] if prep is not None else None
+            tok = torch.cat([tok, self.gripper_proj(gripper_readout(proprio, mask, feats, self.config.image_size, dots))[:, None]], 1)
         if self.crop_encoder is not None:
             crop = crop_at(full, gripper_xy(proprio, self.config.image_size), self.config.gripper_crop)
             tok = torch.cat([tok, self.crop_encoder(crop)[:, None]], 1)
@@ -274,10 +327,9 @@ class TokenPolicy(nn.Module):
         return self.head(self.transformer(tokens, memory))
 
     # ---------------------------------------------------------------- training
-    def window_logits(self, batch: dict) -> tuple[torch.Tensor, torch.Tensor]:
-        """Teacher-forced logits for a batch of windows (see the module docstring for its keys):
-        action (B, T, K, 7, bins) (K = ``chunk``, index 0 the frame's own step) and terminate
-        (B, T, 2), one prediction per frame of each window."""
+    def window_summary(self, batch: dict) -> torch.Tensor:
+        """The Transformer's summary of every frame of a batch of windows (see the module
+        docstring for its keys): (B, T, D), what the action head (and the auxiliary goal head) read."""
         rgb = batch["rgb"]
         b, t = rgb.shape[:2]
         mask = batch.get("mask")
@@ -285,13 +337,19 @@ class TokenPolicy(nn.Module):
         frames_mask = mask.repeat_interleave(t, 0) if mask is not None else None
         # each frame of the window is encoded once, batched over time
         tok = self.encode(rgb.flatten(0, 1), frames_mask, lang.repeat_interleave(t, 0), batch["proprio"].flatten(0, 1))
-        return self.logits(tok.reshape(b, t, *tok.shape[1:]), self.memory(mask, lang))
+        return self.transformer(tok.reshape(b, t, *tok.shape[1:]), self.memory(mask, lang))
+
+    def window_logits(self, batch: dict) -> tuple[torch.Tensor, torch.Tensor]:
+        """Teacher-forced logits for a batch of windows: action (B, T, K, 7, bins) (K = ``chunk``,
+        index 0 the frame's own step) and terminate (B, T, 2), one prediction per frame of each window."""
+        return self.head(self.window_summary(batch))
 
     def forward(self, batch: dict, label_sigma: float = 0.0) -> dict:
         """Behaviour-cloning loss. ``label_sigma`` > 0 spreads each action label over neighbouring
         bins (a Gaussian of that many bins, normalised): nearby bins are nearly right, and the soft
         target lets the heads learn the shape of the action distribution faster than one-hot labels."""
-        a_logits, t_logits = self.window_logits(batch)
+        h = self.window_summary(batch)
+        a_logits, t_logits = self.head(h)
         b, t, k = a_logits.shape[:3]
         valid = batch["valid"].float()
         n = valid.sum().clamp(min=1)
@@ -312,7 +370,14 @@ class TokenPolicy(nn.Module):
         t_loss = F.cross_entropy(t_logits.flatten(0, 1), batch["terminate"].flatten(), reduction="none").view(b, t)
         loss = ((a_loss + t_loss) * valid).sum() / n
         acc = ((a_logits[:, :, 0].argmax(-1) == action[:, :, 0]).float().mean(-1) * valid).sum() / n
-        return {"loss": loss, "action_loss": (a_loss * valid).sum() / n, "terminate_loss": (t_loss * valid).sum() / n, "token_accuracy": acc}
+        out = {"action_loss": (a_loss * valid).sum() / n, "terminate_loss": (t_loss * valid).sum() / n, "token_accuracy": acc}
+        if self.goal_head is not None:
+            if "goal" not in batch:
+                raise ValueError("this policy trains an auxiliary goal (aux_goal > 0): the batch needs 'goal' (B, T, 3), metres")
+            g_loss = F.smooth_l1_loss(self.goal_head(h).float(), batch["goal"].float() * 100, reduction="none").mean(-1)  # (B, T), cm
+            out["goal_loss"] = (g_loss * valid).sum() / n
+            loss = loss + self.config.aux_goal * out["goal_loss"]
+        return {"loss": loss, **out}
 
     # ---------------------------------------------------------------- inference
     @torch.no_grad()
@@ -335,7 +400,9 @@ class TokenPolicy(nn.Module):
                 raise ValueError(f"mask must be {s}x{s}, got {mask.shape}")
             m = torch.as_tensor(mask, dtype=torch.float32, device=dev)[None]
         l_t = torch.as_tensor(lang, dtype=torch.float32, device=dev)[None]
-        self._episode = {"mask": m, "lang": l_t, "memory": self.memory(m, l_t)}
+        # what does not change over the episode is computed once: the mask's inputs, FiLM's gammas and betas
+        self._episode = {"mask": m, "lang": l_t, "memory": self.memory(m, l_t), "prep": self.mask_inputs(m),
+                         "film": self.encoder.film_params(l_t)}
         self._cache.clear()
         self._chunks.clear()
 
@@ -365,7 +432,7 @@ class TokenPolicy(nn.Module):
         rgb = torch.as_tensor(np.ascontiguousarray(obs["rgb"]), device=dev)[None]
         proprio = torch.as_tensor(obs["proprio"], dtype=torch.float32, device=dev)[None]
         ep = self._episode
-        return self.encode(rgb, ep["mask"], ep["lang"], proprio)[0]
+        return self.encode(rgb, ep["mask"], ep["lang"], proprio, ep["prep"], ep["film"])[0]
 
     def _frame_logits(self, frames: list[torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor]:
         frames = [frames[0]] * (self.config.history - len(frames)) + frames  # pad like training windows

@@ -32,9 +32,15 @@ class FiLM(nn.Module):
         nn.init.zeros_(self.proj.weight)
         nn.init.zeros_(self.proj.bias)
 
-    def forward(self, x: torch.Tensor, lang: torch.Tensor) -> torch.Tensor:  # x (N, C, H, W), lang (N, L)
-        g, b = self.proj(lang).chunk(2, dim=-1)
+    def forward(self, x: torch.Tensor, lang: torch.Tensor | None = None, gb: tuple | None = None) -> torch.Tensor:
+        """x (N, C, H, W), lang (N, L); or ``gb``, this layer's :meth:`params` of the language
+        already computed (an episode's instruction does not change)."""
+        g, b = self.params(lang) if gb is None else gb
         return x * (1 + g[:, :, None, None]) + b[:, :, None, None]
+
+    def params(self, lang: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """lang (N, L) -> (gamma, beta), each (N, C)."""
+        return self.proj(lang).chunk(2, dim=-1)
 
 
 class SqueezeExcite(nn.Module):
@@ -103,11 +109,17 @@ class FiLMEfficientNet(nn.Module):
         self.head = nn.Sequential(nn.Conv2d(cin, out_channels, 1, bias=False), nn.BatchNorm2d(out_channels), nn.SiLU())
         self.stride = total_stride
 
-    def forward(self, x: torch.Tensor, lang: torch.Tensor) -> torch.Tensor:
+    def forward(self, x: torch.Tensor, lang: torch.Tensor, film: list | None = None) -> torch.Tensor:
+        """``film``: :meth:`film_params` of ``lang``, when already computed."""
+        film = self.film_params(lang) if film is None else film
         x = self.stem(x)
-        for block, film in zip(self.blocks, self.films):
-            x = film(block(x), lang)
+        for block, layer, gb in zip(self.blocks, self.films, film):
+            x = layer(block(x), gb=gb)
         return self.head(x)
+
+    def film_params(self, lang: torch.Tensor) -> list[tuple[torch.Tensor, torch.Tensor]]:
+        """Every FiLM layer's (gamma, beta) for lang (N, L)."""
+        return [layer.params(lang) for layer in self.films]
 
 
 class TokenLearner(nn.Module):
