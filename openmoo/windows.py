@@ -102,16 +102,18 @@ def goal_targets(proprio: np.ndarray, action: np.ndarray, offsets: np.ndarray) -
     step whose jaw command (open / closed) differs from this step's (the grasp before a grasp, the
     release while carrying), or at the episode's last step after its last change, minus where it
     is now. proprio (N, 8), action (N, 7) float, offsets (episodes + 1,) -> (N, 3) float32, metres."""
-    pos = proprio[:, :3]
+    n = len(proprio)
+    steps = np.arange(n)
     closed = action[:, 6] > 0.5
-    out = np.zeros((len(proprio), 3), np.float32)
-    for a, b in zip(offsets[:-1], offsets[1:]):
-        target = b - 1
-        for t in range(b - 1, a - 1, -1):
-            if t + 1 < b and closed[t + 1] != closed[t]:
-                target = t + 1
-            out[t] = pos[target] - pos[t]
-    return out
+    last = np.zeros(n, bool)
+    last[np.asarray(offsets[1:]) - 1] = True  # each episode's last step
+    change = np.zeros(n, bool)
+    change[1:] = closed[1:] != closed[:-1]
+    change[np.asarray(offsets[:-1])] = False  # an episode's first step changes nothing
+    # the first change or episode end at or after each step; an episode's own last step bounds it
+    after = np.minimum.accumulate(np.where(change | last, steps, n)[::-1])[::-1]
+    target = np.where(last, steps, np.append(after[1:], n - 1))
+    return (proprio[target, :3] - proprio[:, :3]).astype(np.float32)
 
 
 # ------------------------------------------------------------------------------ training windows
