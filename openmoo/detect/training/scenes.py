@@ -149,9 +149,8 @@ class Relations:
         same_kind = (self.code["category"][idx] == code["category"]) | (generic & (self.code["shape_word"][idx] == code["shape_word"]))
         return (idx == self.pos.get(b.id, -1)) | (same_colour & same_kind)
 
-    def describes_any(self, objs: list, present: list) -> np.ndarray:
-        """For each of ``objs``: whether it describes any of ``present`` (or one of them it)."""
-        idx = self.indices(objs)
+    def describes_any(self, idx: np.ndarray, present: list) -> np.ndarray:
+        """For each of ``objs[j]``, j in ``idx``: whether it describes any of ``present`` (or one of them it)."""
         out = np.zeros(len(idx), bool)
         for p in present:
             out |= self.describes(p, idx)
@@ -160,7 +159,7 @@ class Relations:
     def attribute_negatives(self, present: list, pool: list, rng: np.random.Generator) -> list:
         """:func:`attribute_negatives`, the same draws."""
         idx = self.indices(pool)
-        ok = idx[~self.describes_any(pool, present)] if len(idx) else idx
+        ok = idx[~self.describes_any(idx, present)]
         out = []
         for p in present:
             shared = (self.fam[ok] & self._fam_bits(p)) != 0

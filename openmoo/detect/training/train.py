@@ -144,7 +144,7 @@ class SceneStream(torch.utils.data.IterableDataset):
         a same-colour other-shape and a same-shape other-colour one per queried object, then random ones."""
         pool = index.objs
         sample = rng.permutation(len(pool))[:NEGATIVE_CANDIDATES]
-        ok = [pool[j] for j in sample[~index.describes_any([pool[j] for j in sample], scene)]]
+        ok = [pool[j] for j in sample[~index.describes_any(sample, scene)]]
         hard = attribute_negatives(queried, ok, rng, index)[: n // 2] if self.hard_negatives else []
         taken = {o.id for o in hard}
         return (hard + [o for o in ok if o.id not in taken])[:n]
