@@ -257,6 +257,32 @@ def test_train_detector_resumes_where_it_stopped_and_refuses_another_recipe(tmp_
     assert "does not exist" in capsys.readouterr().err
 
 
+def test_train_detector_init_starts_from_given_weights_and_resume_keeps_them(tmp_path, capsys):
+    """--init fine-tunes: with no budget spent, the run's weights are exactly the ones it started from;
+    the init is part of the recipe a --resume must share; a missing folder is named."""
+    import json
+
+    import torch
+    from safetensors.torch import load_file
+
+    from openmoo.cli import main
+    from openmoo.detect.miniowl import MiniOwlDetector
+
+    out = tmp_path / "owl"
+    base = ["train-detector", "--batch", "2", "--render-workers", "0", "--out", str(out)]
+    assert main(base + ["--minutes", "0", "--init", "miniowl"]) == 0
+    shipped = MiniOwlDetector.load().model.state_dict()
+    got = load_file(str(out / "model.safetensors"))
+    assert set(got) == set(shipped) and all(torch.equal(got[k], shipped[k]) for k in shipped)
+    assert json.loads((out / "config.json").read_text())["train"]["init"] == "miniowl"
+    assert main(base + ["--steps", "1", "--resume"]) == 2  # the recipe started from the shipped weights
+    assert "--init 'miniowl' -> None" in capsys.readouterr().err
+    assert main(base + ["--steps", "1", "--resume", "--init", "miniowl"]) == 0
+    assert main(["train-detector", "--steps", "1", "--init", str(tmp_path / "none"), "--out", str(tmp_path / "b")]) == 2
+    err = capsys.readouterr().err
+    assert "--init" in err and "none" in err
+
+
 def test_an_unfinished_detector_run_leaves_loadable_weights_marked_unfinished(tmp_path):
     import argparse
     import json

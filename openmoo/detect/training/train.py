@@ -38,7 +38,7 @@ import torch.nn.functional as F
 from openmoo.argtypes import non_negative_int, positive_int
 from openmoo.catalog import load_catalog
 from openmoo.detect.heldout import HELDOUT_GENERATOR_SEEDS, HELDOUT_OBJECTS, HELDOUT_PARAPHRASE, training_phrasings
-from openmoo.detect.miniowl import FORMAT_VERSION, MiniOwl, cxcywh_to_xyxy, exemplar_canvas, image_query_vector
+from openmoo.detect.miniowl import FORMAT_VERSION, NAME, MiniOwl, cxcywh_to_xyxy, exemplar_canvas, image_query_vector
 from openmoo.detect.training.scenes import (MIN_PIXELS, Relations, attribute_negatives, crop, hard_distractors, render_scene,
                                             training_generated_objects)
 
@@ -255,6 +255,8 @@ def train(args: argparse.Namespace) -> Path:
     elif state_path.exists():
         raise ValueError(f"{out} holds an unfinished or finished detector run ({TRAIN_STATE}): continue it with --resume, "
                          "or give another --out")
+    elif args.init:
+        _initialise(args.init, model, ema)
     catalog_ids = [o.id for o in cat if o.id in index]
     # a resumed run renders scenes it has not seen: the stream's seed moves on with the step
     stream = SceneStream(catalog_ids, index, args.seed + 1_000_003 * step, scene_skills=tuple(args.scene_skills.split(",")), hard_share=args.hard_share,
@@ -326,17 +328,34 @@ def _write_weights(out: Path, args, ema: MiniOwl, step: int, images: int, second
                   "steps": step, "images": images, "seconds": round(seconds, 1), "batch": args.batch, "lr": args.lr,
                   "bf16": args.bf16, "seed": args.seed, "scene_skills": args.scene_skills, "hard_share": args.hard_share,
                   "text_noise": args.text_noise, "procedural_share": args.procedural_share, "procedural_seed": args.procedural_seed,
-                  "procedural_objects": args.procedural_objects, "hard_negatives": args.hard_negatives, "lr_schedule": "200-step warm-up, cosine to 5 %", "trained_on": "CPU, 2 cores" if not torch.cuda.is_available() else "GPU",
+                  "procedural_objects": args.procedural_objects, "hard_negatives": args.hard_negatives, "init": args.init, "lr_schedule": "200-step warm-up, cosine to 5 %", "trained_on": "CPU, 2 cores" if not torch.cuda.is_available() else "GPU",
                   "finished": finished, "budget": f"{args.steps} steps" if args.steps else f"{args.minutes:g} min"},
     }
     write_folder(out, {WEIGHTS: lambda path: save_file(state, str(path)),
                        CONFIG: lambda path: path.write_text(json.dumps(cfg, indent=1))})
 
 
+def _initialise(init: str, model: MiniOwl, ema: MiniOwl) -> None:
+    """Start both the trained and the EMA weights from a miniowl folder (``--init``), e.g. to fine-tune
+    the shipped detector on a new scene mix instead of learning the catalog again from nothing."""
+    from openmoo.detect.base import DetectorError
+    from openmoo.detect.miniowl import MiniOwlDetector
+
+    try:
+        det = MiniOwlDetector.load(None if init == NAME else init)
+    except DetectorError as e:
+        raise ValueError(f"--init {init}: {e}") from None
+    try:
+        model.load_state_dict(det.model.state_dict())
+    except RuntimeError as e:  # another architecture
+        raise ValueError(f"--init {init}: these weights do not fit this trainer's network ({e})") from None
+    ema.load_state_dict(model.state_dict())
+
+
 TRAIN_STATE = "train_state.pt"
 # what a resumed run must share with the run it continues (the budget, threads and workers may change)
 _RECIPE = ("batch", "lr", "ema", "bf16", "seed", "scene_skills", "hard_share", "text_noise", "procedural_share", "procedural_seed",
-           "procedural_objects", "hard_negatives")
+           "procedural_objects", "hard_negatives", "init")
 
 
 def _save_state(path: Path, args, model, ema, opt, step: int, images: int, seconds: float) -> None:
@@ -390,6 +409,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--procedural-objects", type=non_negative_int, default=2000, help="size of the pool of procedural objects")
     p.add_argument("--procedural-seed", type=_training_generator_seed, default=1, help="generator seed of that pool "
                    f"(never a held-out one: {', '.join(map(str, HELDOUT_GENERATOR_SEEDS))})")
+    p.add_argument("--init", default=None, metavar="DETECTOR", help=f"start from these miniowl weights (a folder, or {NAME!r} "
+                   "for the shipped ones) instead of random ones: fine-tuning (off: the shipped recipe)")
     p.add_argument("--hard-negatives", action=argparse.BooleanOptionalAction, default=False, help="negatives first of a queried "
                    "object's colour and another shape and of its shape and another colour (off: the shipped recipe)")
 
