@@ -36,7 +36,7 @@ from typing import Callable, Protocol
 import numpy as np
 
 from openmoo.detect.base import ImageQuery
-from openmoo.mask import NO_MASK, Click, ObjectNotFound, box_centre, render_mask
+from openmoo.mask import NO_MASK, VALUES, Click, ObjectNotFound, box_centre, box_sizes, render_mask
 from openmoo.pointing import PointedClick, PointingQueries
 from openmoo.sim.env import TabletopEnv
 from openmoo.spatial import SpatialError
@@ -391,9 +391,10 @@ class PolicyAgent:
     def begin(self, env: TabletopEnv, obs: dict) -> Grounding:
         ins = env.episode.instruction
         g = Grounding(list(ins.objects))
-        mask = None
+        mask = box_size = None
         if self.policy.uses_mask and self.detector == NO_MASK:
             mask = np.zeros((self.image_size, self.image_size), np.float32)
+            box_size = np.zeros((len(VALUES), 2), np.float32)
         elif self.policy.uses_mask:
             queries = self.queries(env, obs)
             if len(queries) != len(g.names):
@@ -410,7 +411,11 @@ class PolicyAgent:
             except ObjectNotFound as e:
                 g.not_found = str(e)
                 return g
-        self.policy.reset(ins, mask)
+            box_size = box_sizes(g.boxes, env.image_size)
+        if getattr(self.policy, "reads_boxes", False):
+            self.policy.reset(ins, mask, box_size=box_size)
+        else:
+            self.policy.reset(ins, mask)
         return g
 
     def act(self, env: TabletopEnv, obs: dict) -> Step:

@@ -59,6 +59,24 @@ def render_mask(boxes: list, size: int = 128, image_size: int = 128, names: list
     return mask
 
 
+def box_sizes(boxes: list, image_size: int) -> np.ndarray:
+    """float32 (len(VALUES), 2): per mask value (first object, second) its box's width and height,
+    as twice their share of the image (the units of the dot's position in [-1, 1]); zeros for an
+    object that is not there (one-object skills, a not-found box, a click's zero-size box).
+
+    The dot says where an object's box is centred, not how big it is, and the box centre of a tall
+    object is far above the table: the size is what lets a policy (``PolicyConfig.box_tokens``)
+    tell a soda can's grasp height from an apple's."""
+    if len(boxes) > len(VALUES):
+        raise ValueError(f"at most {len(VALUES)} objects per mask, got {len(boxes)}")
+    out = np.zeros((len(VALUES), 2), np.float32)
+    for k, b in enumerate(boxes):
+        if b is not None:
+            x0, y0, x1, y1 = b
+            out[k] = (2 * max(x1 - x0, 0.0) / image_size, 2 * max(y1 - y0, 0.0) / image_size)
+    return out
+
+
 # ------------------------------------------------------------------ the paper's alternatives (ablations)
 def render_box_mask(boxes: list, size: int = 128, image_size: int = 128) -> np.ndarray:
     """Filled boxes (value per object as for dots)."""

@@ -30,7 +30,7 @@ import torch
 from openmoo.argtypes import non_negative_float, non_negative_int, positive_int
 from openmoo.data.dataset import Dataset
 from openmoo.policy import POLICY_CLASSES, PRESETS, TokenPolicy, load_policy, make_policy, preset, save_policy, train_seconds
-from openmoo.windows import METRICS, ValidationSet, WindowSource, dataset_langs, dataset_masks, episode_labels
+from openmoo.windows import METRICS, ValidationSet, WindowSource, dataset_groundings, dataset_langs, episode_labels
 
 
 # ------------------------------------------------------------------------------ the loop
@@ -66,7 +66,9 @@ def train(args: argparse.Namespace) -> Path:
         episode_labels(d)  # reads and checks every label array now (a bad one is named), not in a loader worker
     if args.data_share and len(args.data_share) != len(datasets):
         raise ValueError(f"--data-share needs one share per --data folder ({len(datasets)}), got {len(args.data_share)}")
-    masks = [m for d in datasets for m in dataset_masks(d, policy, args.detector)]
+    groundings = [dataset_groundings(d, policy, args.detector) for d in datasets]
+    masks = [m for g in groundings for m in g[0]]
+    box_sizes = [b for g in groundings for b in g[1]] if policy.reads_boxes else None
     missed = sum(m is None for m in masks)
     if missed == len(masks):
         raise ValueError(f"the {args.detector} detector found the instruction's objects in none of the {len(masks)} episodes")
@@ -94,7 +96,7 @@ def train(args: argparse.Namespace) -> Path:
 
         dist.barrier()
     source = WindowSource([str(d.root) for d in datasets], cfg.history, masks, langs, args.seed + 1000 * rank + step, args.augment,
-                          shares=args.data_share, chunk=cfg.chunk, failed_steps=args.failed_steps)
+                          shares=args.data_share, chunk=cfg.chunk, failed_steps=args.failed_steps, box_sizes=box_sizes)
     loader = torch.utils.data.DataLoader(source, batch_size=args.batch, num_workers=args.loader_workers)
     metrics_path = out / "metrics.csv"
     columns = TRAIN_COLUMNS + (["goal_loss"] if cfg.aux_goal > 0 else []) + (val_columns(val, cfg.aux_goal > 0) if val is not None else [])
@@ -229,7 +231,7 @@ class TrainingError(RuntimeError):
 STATE = "train_state.pt"
 # the flags that define the model; on --resume they must agree with the checkpoint (or be left out)
 MODEL_FLAGS = {"policy": "moo", "preset": "moo-cpu", "history": 6, "gripper_token": False, "chunk": 1, "proprio_bands": 0,
-               "gripper_crop": 0, "aux_goal": 0.0}
+               "gripper_crop": 0, "aux_goal": 0.0, "box_tokens": False}
 
 
 def _start(args, out: Path, device: str):
@@ -252,7 +254,10 @@ def _start(args, out: Path, device: str):
                 setattr(args, flag, default)
         policy = make_policy(preset(args.preset, args.policy, history=args.history, gripper_token=args.gripper_token,
                                     chunk=args.chunk, proprio_bands=args.proprio_bands,
-                                    gripper_crop=args.gripper_crop, aux_goal=args.aux_goal)).to(device)
+                                    gripper_crop=args.gripper_crop, aux_goal=args.aux_goal, box_tokens=args.box_tokens)).to(device)
+        if args.box_tokens and not policy.reads_boxes:
+            raise TrainingError(f"--box-tokens adds the box sizes to the mask's dot tokens, which a {args.policy} policy does not have "
+                                "(MOO only); leave it out")
         return policy, 0, None
     finish(out)  # a save killed after it committed is completed, one killed before is discarded
     policy = load_policy(out, device).train()
@@ -294,8 +299,10 @@ def _check_flags(args, policy, out: Path) -> None:
         wrong.append(f"--gripper-crop {given['gripper_crop']} (the run has {cfg.gripper_crop})")
     if given.get("aux_goal", cfg.aux_goal) != cfg.aux_goal:
         wrong.append(f"--aux-goal {given['aux_goal']} (the run has {cfg.aux_goal})")
-    arch = {"history": cfg.history, "gripper_token": cfg.gripper_token, "chunk": cfg.chunk,
-            "proprio_bands": cfg.proprio_bands, "gripper_crop": cfg.gripper_crop, "aux_goal": cfg.aux_goal}  # the config's model flags
+    if given.get("box_tokens") and not cfg.box_tokens:
+        wrong.append("--box-tokens (the run has none)")
+    arch = {"history": cfg.history, "gripper_token": cfg.gripper_token, "chunk": cfg.chunk, "proprio_bands": cfg.proprio_bands,
+            "gripper_crop": cfg.gripper_crop, "aux_goal": cfg.aux_goal, "box_tokens": cfg.box_tokens}  # the config's model flags
     if "preset" in given and preset(given["preset"], cfg.kind, **arch).to_dict() != cfg.to_dict():
         wrong.append(f"--preset {given['preset']} (the run's architecture differs from it)")
     trained_with = policy.meta.get("detector")
@@ -350,6 +357,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--aux-goal", type=non_negative_float, metavar="WEIGHT",
                    help="train an auxiliary target with this loss weight: where the hand will be at the next jaw change (the "
                         "grasp or release point), relative to it, in cm (default 0: none; PolicyConfig.aux_goal)")
+    p.add_argument("--box-tokens", action="store_true", default=None,
+                   help="MOO: each mask dot's token also reads the width and height of the detector's box it came from "
+                        "(PolicyConfig.box_tokens)")
     p.add_argument("--detector", default="miniowl",
                    help="masks from this detector on each first frame: a backend of `moo detect`, oracle (ground truth), "
                         "none (all-zero masks, the no-grounding control), or a miniowl weights folder")

@@ -29,7 +29,7 @@ import torch
 
 from openmoo.data.dataset import Dataset, window_indices
 from openmoo.instruction import parse
-from openmoo.mask import NO_MASK, ObjectNotFound, render_mask
+from openmoo.mask import NO_MASK, VALUES, ObjectNotFound, box_sizes, render_mask
 
 METRICS = ("trans_cm", "trans_rel", "rot_deg", "grip_acc", "term_acc", "term_recall")
 
@@ -40,11 +40,17 @@ def episode_masks(ds: Dataset, detector: str, size: int) -> list[np.ndarray | No
 
     A cached entry is used only if it was made from this very file (its ``episode`` key is the
     episode file's content fingerprint) with these queries; otherwise the detector runs again."""
+    return episode_groundings(ds, detector, size)[0]
+
+
+def episode_groundings(ds: Dataset, detector: str, size: int) -> tuple[list[np.ndarray | None], list[np.ndarray]]:
+    """:func:`episode_masks` and, from the same detections, each episode's box sizes
+    (:func:`openmoo.mask.box_sizes`, (2, 2); zeros where the mask is None)."""
     from openmoo.detect import detector_tag, first_frame_boxes
 
     cache_dir = ds.root / "detections" / detector_tag(detector)
     cache_dir.mkdir(parents=True, exist_ok=True)
-    out = []
+    out, sizes = [], []
     for i, path in enumerate(ds.paths):
         f = cache_dir / f"{path.stem}.json"
         ep = ds.episode(i)
@@ -59,9 +65,11 @@ def episode_masks(ds: Dataset, detector: str, size: int) -> list[np.ndarray | No
             os.replace(tmp, f)
         try:
             out.append(render_mask(rec["boxes"], size, rec["image_size"]))
+            sizes.append(box_sizes(rec["boxes"], rec["image_size"]))
         except ObjectNotFound:
             out.append(None)
-    return out
+            sizes.append(np.zeros((len(VALUES), 2), np.float32))
+    return out, sizes
 
 
 def _cached(f: Path) -> dict | None:
@@ -75,10 +83,15 @@ def _cached(f: Path) -> dict | None:
 def dataset_masks(ds: Dataset, policy, detector: str) -> list[np.ndarray | None]:
     """The masks a policy trains on: the detector's for policies that read one; zeros for RT-1 (the
     loader still yields a mask so every policy gets the same batch) and for ``detector="none"``."""
+    return dataset_groundings(ds, policy, detector)[0]
+
+
+def dataset_groundings(ds: Dataset, policy, detector: str) -> tuple[list[np.ndarray | None], list[np.ndarray]]:
+    """:func:`dataset_masks` and the box sizes that go with them (zeros where there is no detection)."""
     size = policy.config.image_size
     if policy.uses_mask and detector != NO_MASK:
-        return episode_masks(ds, detector, size)
-    return [np.zeros((size, size), np.float32)] * len(ds)
+        return episode_groundings(ds, detector, size)
+    return [np.zeros((size, size), np.float32)] * len(ds), [np.zeros((len(VALUES), 2), np.float32)] * len(ds)
 
 
 def dataset_langs(ds: Dataset, policy) -> np.ndarray:
@@ -133,9 +146,11 @@ class WindowSource(torch.utils.data.IterableDataset):
     by those steps. Demonstrations and successful rollouts are read whole."""
 
     def __init__(self, roots: list[str], history: int, masks: list, langs: np.ndarray, seed: int, augment: bool,
-                 shares: list[float] | None = None, chunk: int = 1, failed_steps: int | None = None):
+                 shares: list[float] | None = None, chunk: int = 1, failed_steps: int | None = None,
+                 box_sizes: list | None = None):
         self.roots = [roots] if isinstance(roots, str) else list(roots)
         self.history, self.masks, self.langs = history, masks, langs
+        self.box_sizes = box_sizes  # per episode (2, 2), for a policy with box_tokens (None: not in the batch)
         self.seed, self.augment, self.shares, self.chunk = seed, augment, shares, chunk
         self.failed_steps = failed_steps
 
@@ -181,6 +196,8 @@ class WindowSource(torch.utils.data.IterableDataset):
                 "goal": torch.from_numpy(labels["goal"][rows]),
                 "valid": torch.from_numpy(~pad),
             }
+            if self.box_sizes is not None:  # a box's size does not move with the augmentation's shift
+                item["box_size"] = torch.from_numpy(self.box_sizes[first + i])
             if self.chunk > 1:
                 ahead = idx[:, None] + np.arange(self.chunk)  # (T, K) steps of this episode
                 length = int(offsets[i + 1] - offsets[i])
@@ -212,7 +229,8 @@ class ValidationSet:
         if len(ds) == 0:
             raise ValueError(f"validation data {root} has no episodes")
         self.frames, offsets = ds.frame_store(progress=False)
-        self.masks = dataset_masks(ds, policy, detector)
+        self.masks, sizes = dataset_groundings(ds, policy, detector)
+        self.box_sizes = sizes if getattr(policy, "reads_boxes", False) else None
         self.langs = dataset_langs(ds, policy)
         self.labels = episode_labels(ds)
         self.history = policy.config.history
@@ -244,7 +262,7 @@ class ValidationSet:
             "lang": torch.from_numpy(self.langs[eps]).to(device),
             "proprio": torch.from_numpy(self.labels["proprio"][rows]).to(device),
             "valid": torch.from_numpy(np.stack(valid)).to(device),
-        }
+        } | ({"box_size": torch.from_numpy(np.stack([self.box_sizes[i] for i in eps])).to(device)} if self.box_sizes is not None else {})
 
     @torch.no_grad()
     def measure(self, policy, batch_size: int = 256) -> dict[str, float]:

@@ -46,6 +46,20 @@ def test_policy_agent_detects_only_for_policies_that_read_a_mask(kind):
         assert len(r.grounding.boxes) == 1 and r.grounding.boxes[0] is not None
 
 
+def test_policy_agent_gives_a_box_token_policy_the_sizes_of_the_boxes_it_detected():
+    from openmoo.mask import box_sizes
+
+    policy = make_policy(preset("moo-tiny", "moo", history=2, box_tokens=True)).eval()
+    env = TabletopEnv(skill="move_near", segmentation=False)
+    r = run_episode(env, PolicyAgent(policy, detector="oracle"), seed=2)
+    assert r.steps > 0 and not r.not_found
+    got = policy._episode["prep"]["box"][0].numpy()
+    np.testing.assert_allclose(got, box_sizes(r.grounding.boxes, env.image_size))
+    assert (got > 0).all()  # both objects' widths and heights
+    run_episode(env, PolicyAgent(policy, detector="none"), seed=2)  # the no-grounding control: no boxes either
+    assert float(policy._episode["prep"]["box"].abs().sum()) == 0.0
+
+
 def test_no_mask_control_gives_a_zero_mask():
     policy = tiny_policy()
     agent = PolicyAgent(policy, detector="none")

@@ -376,3 +376,52 @@ def test_gripper_crop_reads_full_resolution_pixels_around_the_gripper():
         assert pol.crop_encoder.body[0].in_channels == (4 if kind == "moo" else 3)  # RGB, + the mask for MOO
         assert torch.isfinite(pol(batch(cfg))["loss"])
     assert PolicyConfig().gripper_crop == 0
+
+
+def test_box_tokens_read_the_box_sizes_cached_and_in_training():
+    """MOO with box_tokens: the dot tokens read the boxes' sizes (different sizes, different
+    actions), acting without them is a clear error, the cached step equals the uncached one, and a
+    training batch without them is refused; policies without dot tokens cannot have them."""
+    from openmoo.mask import box_sizes
+
+    cfg = tiny("moo", box_tokens=True)
+    p = make_policy(cfg).eval()
+    assert p.reads_boxes and not make_policy(tiny("moo")).reads_boxes and not make_policy(tiny("rt1", box_tokens=True)).reads_boxes
+    m = _mask(cfg, 10, 20)
+    with pytest.raises(ValueError, match="box_size"):
+        p.reset("pick red soda can", m, lang=LANG)
+    small = box_sizes([(16, 6, 24, 14)], cfg.image_size)
+    np.testing.assert_allclose(small, [[0.5, 0.5], [0.0, 0.0]])
+    tall = box_sizes([(16, 0, 24, 28)], cfg.image_size)
+    obs = _episode(cfg, 4)
+    with torch.no_grad():
+        for size in (small, tall):
+            p.reset("pick red soda can", m, lang=LANG, box_size=size)
+            for k, o in enumerate(obs):
+                a, _ = p.act(o)
+                b, _ = p.act_uncached(obs[: k + 1])
+                np.testing.assert_array_equal(a, b)
+        logits = []
+        for size in (small, tall):
+            p.reset("pick red soda can", m, lang=LANG, box_size=size)
+            logits.append(p.step_logits(obs[0])[0])
+    assert not torch.equal(logits[0], logits[1])  # the token is read
+    with pytest.raises(ValueError, match=r"box_size must be \(2, 2\)"):
+        p.reset("pick red soda can", m, lang=LANG, box_size=np.zeros(2, np.float32))
+    b = batch(cfg)
+    with pytest.raises(ValueError, match="box_size"):
+        p(b)
+    b["box_size"] = torch.from_numpy(np.stack([small, tall]))
+    assert p(b)["loss"] > 0
+    with pytest.raises(ValueError, match="needs mask_tokens"):
+        tiny("moo", box_tokens=True, mask_tokens=False)
+
+
+def test_box_sizes_of_boxes_clicks_and_missing_objects():
+    from openmoo.mask import Click, box_sizes
+
+    s = box_sizes([(10, 20, 42, 84), Click(5, 5).box], 128)
+    np.testing.assert_allclose(s, [[0.5, 1.0], [0.0, 0.0]])  # a click's zero-size box has no size
+    np.testing.assert_array_equal(box_sizes([None], 128), np.zeros((2, 2)))
+    with pytest.raises(ValueError, match="at most 2"):
+        box_sizes([(0, 0, 1, 1)] * 3, 128)

@@ -9,7 +9,8 @@ Paper symbol -> name here
 
 Batch for ``forward`` (training), B windows of T frames:
     rgb (B, T, H, W, 3) uint8, mask (B, H, W) float, lang (B, 384), proprio (B, T, 8),
-    action (B, T, 7) int64 tokens, terminate (B, T) int64, valid (B, T) bool (False = padding)
+    action (B, T, 7) int64 tokens, terminate (B, T) int64, valid (B, T) bool (False = padding),
+    and for a policy with ``box_tokens`` box_size (B, 2, 2) float (openmoo.mask.box_sizes).
     With action chunking (``chunk`` K > 1) each frame also predicts the K - 1 actions after its own:
     action (B, T, K, 7) and action_valid (B, T, K) bool (False past the episode's end).
 """
@@ -67,6 +68,10 @@ class PolicyConfig:
     # MOO / VIMA-like: per mask dot (1.0, 0.5) one more token, read where the dot is: the features
     # pooled at its cell (MOO) plus its exact pixel position and presence (see mask_readout)
     mask_tokens: bool = True
+    # MOO: each dot's token also reads its box's width and height (openmoo.mask.box_sizes): the dot
+    # says where an object is centred in the image, not how tall it is, and a tall object's centre
+    # is far above the table (needs mask_tokens; the boxes come from the same detection as the dots)
+    box_tokens: bool = False
     prompt_tokens: int = 4  # VIMA-like: tokens the mask prompt is pooled into
     # action chunking (ACT, Diffusion Policy): each step predicts its own action and the next
     # chunk - 1; at run time the predictions made for the current step by the last ``chunk`` steps
@@ -97,6 +102,8 @@ class PolicyConfig:
             raise ValueError(f"chunk must be >= 1 and ensemble_decay >= 0, got {self.chunk} and {self.ensemble_decay}")
         if self.gripper_crop and (self.gripper_crop < 8 or self.gripper_crop % 8 or self.gripper_crop > self.image_size):
             raise ValueError(f"gripper_crop must be 0 or a multiple of 8 from 8 to image_size, got {self.gripper_crop}")
+        if self.box_tokens and not self.mask_tokens:
+            raise ValueError("box_tokens adds the box sizes to the mask's dot tokens: it needs mask_tokens")
         if self.transformer.width % self.transformer.heads:
             raise ValueError("transformer width must be divisible by heads")
 
@@ -233,7 +240,7 @@ class TokenPolicy(nn.Module):
         self.token_learner = TokenLearner(feat_ch, c.tokens)
         self.proj = nn.Linear(feat_ch, d)
         self.frame_mask_tokens = c.mask_tokens and self.uses_mask and self.mask_in_image
-        self.mask_proj = nn.Linear(feat_ch + 3, d) if self.frame_mask_tokens else None
+        self.mask_proj = nn.Linear(feat_ch + 3 + (2 if c.box_tokens else 0), d) if self.frame_mask_tokens else None
         self.proprio = nn.Linear(8 + 8 * c.proprio_bands, d) if c.use_proprio else None
         self.gripper_proj = nn.Linear(feat_ch + 2 + 3 * len(MASK_VALUES), d) if c.gripper_token else None
         self.crop_encoder = CropEncoder(in_ch - 2, c.gripper_crop, d) if c.gripper_crop else None  # RGB (+ mask), no coords
@@ -250,6 +257,11 @@ class TokenPolicy(nn.Module):
         self._episode: dict | None = None
 
     # ---------------------------------------------------------------- what the policy is told
+    @property
+    def reads_boxes(self) -> bool:
+        """Whether this policy reads its objects' box sizes beside the mask (``box_tokens``)."""
+        return self.frame_mask_tokens and self.config.box_tokens
+
     def language_text(self, instruction: Instruction) -> str:
         raise NotImplementedError
 
@@ -258,14 +270,19 @@ class TokenPolicy(nn.Module):
         return None
 
     # ---------------------------------------------------------------- encoding
-    def mask_inputs(self, mask: torch.Tensor | None) -> dict | None:
+    def mask_inputs(self, mask: torch.Tensor | None, box_size: torch.Tensor | None = None) -> dict | None:
         """Everything the encoder reads from a mask alone, (N, H, W) -> the mask, its dilated
         full-resolution channel, that channel at the encoder's resolution, its dots' positions and
-        (filled on first use, per feature-map size) their cells. An episode's mask does not change,
-        so acting computes this once per episode; training, once per batch."""
+        (filled on first use, per feature-map size) their cells; with ``box_tokens`` also the boxes'
+        sizes (N, 2, 2). An episode's mask does not change, so acting computes this once per
+        episode; training, once per batch."""
         if mask is None:
             return None
-        prep = {"mask": mask, "dots": dot_positions(mask), "cells": {}, "full": None, "channel": None}
+        if self.reads_boxes and box_size is None:
+            raise ValueError("this policy reads its objects' box sizes (box_tokens) beside the mask: give box_size "
+                             "(N, 2, 2), openmoo.mask.box_sizes of the boxes the mask's dots came from")
+        prep = {"mask": mask, "dots": dot_positions(mask), "cells": {}, "full": None, "channel": None,
+                "box": box_size.to(mask.dtype) if self.reads_boxes else None}
         if self.uses_mask and self.mask_in_image:
             full = self.dilate(mask)[:, None]
             k = self.config.downsample
@@ -297,11 +314,11 @@ class TokenPolicy(nn.Module):
         return F.max_pool2d(mask[:, None], k, 1, k // 2)[:, 0] if k > 1 else mask
 
     def encode(self, rgb: torch.Tensor, mask: torch.Tensor | None, lang: torch.Tensor, proprio: torch.Tensor | None,
-               prep: dict | None = None, film: list | None = None) -> torch.Tensor:
+               prep: dict | None = None, film: list | None = None, box_size: torch.Tensor | None = None) -> torch.Tensor:
         """One token set per frame: (N, H, W, 3) -> (N, S', D). N frames, each with its mask and lang
-        row. ``prep`` (:meth:`mask_inputs` of ``mask``) and ``film`` (the encoder's ``film_params``
-        of ``lang``), when already computed: at run time, once per episode."""
-        prep = self.mask_inputs(mask) if prep is None else prep
+        row (and box sizes, ``box_tokens``). ``prep`` (:meth:`mask_inputs` of ``mask``) and ``film``
+        (the encoder's ``film_params`` of ``lang``), when already computed: at run time, once per episode."""
+        prep = self.mask_inputs(mask, box_size) if prep is None else prep
         x, full = self._image_input(rgb, prep)
         feats = self.encoder(x, lang, film)
         n, _, h, w = feats.shape
@@ -312,7 +329,10 @@ class TokenPolicy(nn.Module):
             cells = prep["cells"].get((h, w))
             if cells is None:
                 cells = prep["cells"][(h, w)] = dot_cells(prep["mask"], (h, w))
-            tok = torch.cat([tok, self.mask_proj(mask_readout(prep["mask"], feats, prep["dots"], cells))], 1)
+            readout = mask_readout(prep["mask"], feats, prep["dots"], cells)
+            if prep["box"] is not None:
+                readout = torch.cat([readout, prep["box"].to(readout.dtype).expand(n, -1, -1)], 2)
+            tok = torch.cat([tok, self.mask_proj(readout)], 1)
         if self.proprio is not None:
             tok = torch.cat([tok, self.proprio(proprio_features(proprio, self.config.proprio_bands))[:, None]], 1)
         if self.gripper_proj is not None:
@@ -335,8 +355,10 @@ class TokenPolicy(nn.Module):
         mask = batch.get("mask")
         lang = batch["lang"]
         frames_mask = mask.repeat_interleave(t, 0) if mask is not None else None
+        box = batch.get("box_size") if self.reads_boxes else None
         # each frame of the window is encoded once, batched over time
-        tok = self.encode(rgb.flatten(0, 1), frames_mask, lang.repeat_interleave(t, 0), batch["proprio"].flatten(0, 1))
+        tok = self.encode(rgb.flatten(0, 1), frames_mask, lang.repeat_interleave(t, 0), batch["proprio"].flatten(0, 1),
+                          box_size=box.repeat_interleave(t, 0) if box is not None else None)
         return self.transformer(tok.reshape(b, t, *tok.shape[1:]), self.memory(mask, lang))
 
     def window_logits(self, batch: dict) -> tuple[torch.Tensor, torch.Tensor]:
@@ -381,8 +403,11 @@ class TokenPolicy(nn.Module):
 
     # ---------------------------------------------------------------- inference
     @torch.no_grad()
-    def reset(self, instruction: Instruction | str, mask: np.ndarray | None = None, lang: np.ndarray | None = None) -> None:
-        """Start an episode. ``lang`` (384,) may be given to skip the text encoder (cached embeddings)."""
+    def reset(self, instruction: Instruction | str, mask: np.ndarray | None = None, lang: np.ndarray | None = None,
+              box_size: np.ndarray | None = None) -> None:
+        """Start an episode. ``lang`` (384,) may be given to skip the text encoder (cached embeddings).
+        ``box_size`` (2, 2): the mask's objects' box sizes (:func:`openmoo.mask.box_sizes`), for a
+        policy that reads them (``box_tokens``); ignored by the others."""
         ins = parse(instruction) if isinstance(instruction, str) else instruction
         if self.uses_mask and mask is None:
             raise ValueError(f"a {self.config.kind} policy needs an object mask: call reset(instruction, mask)")
@@ -400,8 +425,14 @@ class TokenPolicy(nn.Module):
                 raise ValueError(f"mask must be {s}x{s}, got {mask.shape}")
             m = torch.as_tensor(mask, dtype=torch.float32, device=dev)[None]
         l_t = torch.as_tensor(lang, dtype=torch.float32, device=dev)[None]
+        box = None
+        if self.reads_boxes and box_size is not None:
+            box = torch.as_tensor(np.asarray(box_size, np.float32), device=dev)
+            if box.shape != (len(MASK_VALUES), 2):
+                raise ValueError(f"box_size must be ({len(MASK_VALUES)}, 2) (openmoo.mask.box_sizes), got {tuple(box.shape)}")
+            box = box[None]
         # what does not change over the episode is computed once: the mask's inputs, FiLM's gammas and betas
-        self._episode = {"mask": m, "lang": l_t, "memory": self.memory(m, l_t), "prep": self.mask_inputs(m),
+        self._episode = {"mask": m, "lang": l_t, "memory": self.memory(m, l_t), "prep": self.mask_inputs(m, box),
                          "film": self.encoder.film_params(l_t)}
         self._cache.clear()
         self._chunks.clear()

@@ -57,6 +57,10 @@ class PolicyEnsemble(nn.Module):
     def uses_mask(self) -> bool:
         return self.members[0].uses_mask
 
+    @property
+    def reads_boxes(self) -> bool:
+        return any(m.reads_boxes for m in self.members)
+
     def language_text(self, instruction: Instruction) -> str:
         return self.members[0].language_text(instruction)
 
@@ -64,14 +68,15 @@ class PolicyEnsemble(nn.Module):
         return sum(m.num_parameters() for m in self.members)
 
     @torch.no_grad()
-    def reset(self, instruction: Instruction | str, mask: np.ndarray | None = None, lang: np.ndarray | None = None) -> None:
+    def reset(self, instruction: Instruction | str, mask: np.ndarray | None = None, lang: np.ndarray | None = None,
+              box_size: np.ndarray | None = None) -> None:
         ins = parse(instruction) if isinstance(instruction, str) else instruction
         if lang is None and (mask is not None or not self.uses_mask):  # embed once for every member
             from openmoo.text import TextEncoder
 
             lang = TextEncoder.shared().embed([self.language_text(ins)])[0]
         for m in self.members:
-            m.reset(ins, mask, lang)
+            m.reset(ins, mask, lang, box_size)
 
     @torch.no_grad()
     def step_logits(self, obs: dict) -> tuple[torch.Tensor, torch.Tensor]:
