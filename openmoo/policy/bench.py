@@ -36,7 +36,8 @@ def _started(p) -> tuple[np.ndarray, list[dict]]:
     rng = np.random.default_rng(0)
     mask = np.zeros((s, s), np.float32)
     mask[s // 2, s // 3] = 1.0
-    p.reset("pick red soda can", mask if p.uses_mask else None, lang=rng.normal(size=384).astype(np.float32))
+    box = np.array([[0.1, 0.15], [0.0, 0.0]], np.float32) if getattr(p, "reads_boxes", False) else None  # a can-sized box
+    p.reset("pick red soda can", mask if p.uses_mask else None, lang=rng.normal(size=384).astype(np.float32), box_size=box)
     history = [_obs(s, rng) for _ in range(p.config.history)]
     for o in history:
         p.act(o)
