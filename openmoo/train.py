@@ -255,9 +255,6 @@ def _start(args, out: Path, device: str):
         policy = make_policy(preset(args.preset, args.policy, history=args.history, gripper_token=args.gripper_token,
                                     chunk=args.chunk, proprio_bands=args.proprio_bands,
                                     gripper_crop=args.gripper_crop, aux_goal=args.aux_goal, box_tokens=args.box_tokens)).to(device)
-        if args.box_tokens and not policy.reads_boxes:
-            raise TrainingError(f"--box-tokens adds the box sizes to the mask's dot tokens, which a {args.policy} policy does not have "
-                                "(MOO only); leave it out")
         return policy, 0, None
     finish(out)  # a save killed after it committed is completed, one killed before is discarded
     policy = load_policy(out, device).train()

@@ -61,7 +61,8 @@ def check(policy: str, split: str, episodes: int, detector: str, per_episode: bo
 
         r = run_episode(env, agent, EVAL_SEED + k, on_step=on_step)
         row = {"k": k, "target": r.targets[0], "success": r.success, "not_found": r.not_found, "reason": r.reason, **seen}
-        if not r.not_found and "centre_px" in seen:  # how far the mask's dot is from the object's centre, in pixels
+        boxes = r.grounding.boxes
+        if boxes and boxes[0] is not None and "centre_px" in seen:  # how far the mask's dot is from the object's centre, in pixels
             row["dot_px"] = float(np.hypot(*(np.array(box_centre(r.grounding.boxes[0])) - seen["centre_px"])))
         rows.append(row)
         if per_episode:
@@ -84,8 +85,9 @@ def report(rows: list[dict]) -> None:
         xy = np.median([np.hypot(*r["offset"][:2]) for r in closed]) * 100 if closed else float("nan")
         z = np.median([r["offset"][2] for r in closed]) * 100 if closed else float("nan")
         agree = sum(r["expert_closes"] for r in closed)
-        dot = np.median([r["dot_px"] for r in band])
-        print(f"| {name} | {len(band)} | {sum(r['success'] for r in band)} ({100 * np.mean([r['success'] for r in band]):.0f} %) | {dot:.1f} | "
+        dots = [r["dot_px"] for r in band if "dot_px" in r]  # none for policies without a mask (rt1, expert)
+        dot = f"{np.median(dots):.1f}" if dots else "-"
+        print(f"| {name} | {len(band)} | {sum(r['success'] for r in band)} ({100 * np.mean([r['success'] for r in band]):.0f} %) | {dot} | "
               f"{len(closed)} | {xy:.1f} | {z:+.1f} | {agree} of {len(closed)} |")
     missing = sum(r["not_found"] for r in rows)
     if missing:

@@ -386,7 +386,10 @@ def test_box_tokens_read_the_box_sizes_cached_and_in_training():
 
     cfg = tiny("moo", box_tokens=True)
     p = make_policy(cfg).eval()
-    assert p.reads_boxes and not make_policy(tiny("moo")).reads_boxes and not make_policy(tiny("rt1", box_tokens=True)).reads_boxes
+    assert p.reads_boxes and not make_policy(tiny("moo")).reads_boxes
+    for kind in ("rt1", "vima_like"):  # no dot tokens to add the sizes to
+        with pytest.raises(ValueError, match="MOO only"):
+            make_policy(tiny(kind, box_tokens=True))
     m = _mask(cfg, 10, 20)
     with pytest.raises(ValueError, match="box_size"):
         p.reset("pick red soda can", m, lang=LANG)

@@ -64,6 +64,40 @@ def test_train_writes_checkpoint_metrics_and_resumes(data, tmp_path, kind):
         assert len(list((data / "detections" / "oracle-1").glob("*.json"))) == 3
 
 
+def test_box_tokens_are_refused_for_policies_without_dot_tokens_and_on_a_resume_without_them(data, tmp_path, capsys):
+    from openmoo.cli import main
+
+    assert main(["train", *_train_cmd(data, tmp_path / "rt1", "--policy", "rt1", "--box-tokens")[3:]]) != 0  # `moo train ...`
+    assert "MOO only" in capsys.readouterr().err
+    out = tmp_path / "moo"
+    subprocess.run(_train_cmd(data, out, "--detector", "oracle", "--steps", "2"), check=True, capture_output=True)
+    r = subprocess.run(_train_cmd(data, out, "--detector", "oracle", "--resume", "--box-tokens"), capture_output=True, text=True)
+    assert r.returncode != 0 and "--box-tokens (the run has none)" in r.stderr
+
+
+def test_box_sizes_in_training_are_the_ones_the_agent_gives_when_acting_in_the_same_scene(data):
+    """Training reads box sizes from the cached first-frame detections; acting, from PolicyAgent's
+    detection on the first frame: the same scene must give the same sizes (oracle boxes)."""
+    import numpy as np
+
+    from openmoo.data import Dataset
+    from openmoo.episode import PolicyAgent
+    from openmoo.policy import make_policy, preset
+    from openmoo.sim import TabletopEnv
+    from openmoo.windows import ValidationSet
+
+    policy = make_policy(preset("moo-tiny", "moo", history=2, box_tokens=True)).eval()
+    val = ValidationSet(data, policy, "oracle")
+    ds = Dataset(data)
+    for i, meta in enumerate(ds.metas):
+        env = TabletopEnv(skill=meta["skill"], split=meta["split"], segmentation=False)
+        obs, _ = env.reset(seed=meta["seed"])
+        PolicyAgent(policy, detector="oracle").begin(env, obs)
+        acting = policy._episode["prep"]["box"][0].numpy()
+        np.testing.assert_allclose(acting, val.box_sizes[i], atol=1e-6)
+        assert (acting[: len(meta["target_names"])] > 0).all()
+
+
 def test_chunked_windows_carry_the_next_actions_of_the_same_episode(data):
     import numpy as np
 

@@ -240,6 +240,8 @@ class TokenPolicy(nn.Module):
         self.token_learner = TokenLearner(feat_ch, c.tokens)
         self.proj = nn.Linear(feat_ch, d)
         self.frame_mask_tokens = c.mask_tokens and self.uses_mask and self.mask_in_image
+        if c.box_tokens and not self.frame_mask_tokens:
+            raise ValueError(f"box_tokens adds the box sizes to the mask's dot tokens, which a {c.kind} policy does not have (MOO only)")
         self.mask_proj = nn.Linear(feat_ch + 3 + (2 if c.box_tokens else 0), d) if self.frame_mask_tokens else None
         self.proprio = nn.Linear(8 + 8 * c.proprio_bands, d) if c.use_proprio else None
         self.gripper_proj = nn.Linear(feat_ch + 2 + 3 * len(MASK_VALUES), d) if c.gripper_token else None
@@ -279,8 +281,9 @@ class TokenPolicy(nn.Module):
         if mask is None:
             return None
         if self.reads_boxes and box_size is None:
-            raise ValueError("this policy reads its objects' box sizes (box_tokens) beside the mask: give box_size "
-                             "(N, 2, 2), openmoo.mask.box_sizes of the boxes the mask's dots came from")
+            raise ValueError("this policy reads its objects' box sizes (box_tokens) beside the mask: give box_size, "
+                             "openmoo.mask.box_sizes of the boxes the mask's dots came from ((2, 2) to reset(), "
+                             "(N, 2, 2) per frame to encode(), batch['box_size'] (B, 2, 2) in training)")
         prep = {"mask": mask, "dots": dot_positions(mask), "cells": {}, "full": None, "channel": None,
                 "box": box_size.to(mask.dtype) if self.reads_boxes else None}
         if self.uses_mask and self.mask_in_image:

@@ -237,6 +237,8 @@ def train(args: argparse.Namespace) -> Path:
         from openmoo.hardware import fast_bf16
 
         args.bf16 = fast_bf16()
+    if args.init and args.init != NAME:  # a folder, recorded (and checked on --resume) wherever the command runs from
+        args.init = str(Path(args.init).resolve())
     if args.procedural_share > 0 and args.procedural_objects == 0:
         raise ValueError("--procedural-share needs a pool: --procedural-objects N (N >= 1)")
     cat = load_catalog()
@@ -345,6 +347,13 @@ def _initialise(init: str, model: MiniOwl, ema: MiniOwl) -> None:
         det = MiniOwlDetector.load(None if init == NAME else init)
     except DetectorError as e:
         raise ValueError(f"--init {init}: {e}") from None
+    except (KeyError, TypeError) as e:  # a config without, or with other, model settings
+        raise ValueError(f"--init {init}: its config.json does not describe a miniowl network ({type(e).__name__}: {e})") from None
+    for key, ours in (("heldout_objects", list(HELDOUT_OBJECTS)), ("heldout_generator_seeds", list(HELDOUT_GENERATOR_SEEDS))):
+        theirs = det.config.get(key)
+        if theirs is not None and list(theirs) != ours:  # what they trained on may be what this run's benchmarks hold out
+            raise ValueError(f"--init {init}: those weights were trained with other {key.replace('_', ' ')} ({theirs}) than this "
+                             f"code holds out ({ours}); their benchmark rows would not be held out")
     try:
         model.load_state_dict(det.model.state_dict())
     except RuntimeError as e:  # another architecture
