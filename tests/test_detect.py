@@ -250,6 +250,15 @@ def test_train_detector_resumes_where_it_stopped_and_refuses_another_recipe(tmp_
     assert cfg["train"]["finished"] is True and cfg["train"]["budget"] == "3 steps"
     assert any(not torch.equal(v, first["model"][k]) for k, v in st["model"].items())  # the third step trained on
     assert st["optimizer"]["state"] and len(open(out / "metrics.csv").readline().split(",")) == 9
+    # a run killed after its last save logged rows past it: the resume trains those steps again, and logs them once
+    base_save = ["train-detector", "--batch", "2", "--render-workers", "0", "--save-every", "2", "--out", str(tmp_path / "log")]
+    assert main(base_save + ["--steps", "20"]) == 0
+    st = torch.load(tmp_path / "log" / "train_state.pt", weights_only=False)
+    st["step"] = 2  # as if killed after logging step 20 with the last state saved at step 2
+    torch.save(st, tmp_path / "log" / "train_state.pt")
+    assert main(base_save + ["--steps", "40", "--resume"]) == 0
+    steps = [int(line.split(",")[0]) for line in open(tmp_path / "log" / "metrics.csv").readlines()[1:]]
+    assert steps == [20, 40]
     assert main(base + ["--steps", "4", "--resume", "--hard-share", "0.1"]) == 2
     err = capsys.readouterr().err
     assert "another recipe" in err and "--hard-share 0.5 -> 0.1" in err

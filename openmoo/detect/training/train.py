@@ -266,6 +266,8 @@ def train(args: argparse.Namespace) -> Path:
                          procedural_objects=args.procedural_objects, hard_negatives=args.hard_negatives)
     loader = torch.utils.data.DataLoader(stream, batch_size=args.batch, num_workers=args.render_workers, prefetch_factor=4 if args.render_workers else None)
     out.mkdir(parents=True, exist_ok=True)
+    if step:
+        _truncate_log(out / "metrics.csv", step)  # rows logged after the state it resumes from were trained again
     log = open(out / "metrics.csv", "a" if step else "w")
     if not step:
         log.write("step,images,seconds,loss,focal,softmax,l1,giou,top1\n")
@@ -307,6 +309,18 @@ def train(args: argparse.Namespace) -> Path:
     _save_state(state_path, args, model, ema, opt, step, images, seconds)
     _write_weights(out, args, ema, step, images, seconds, finished=True)
     return out
+
+
+def _truncate_log(path: Path, step: int) -> None:
+    """Keep the header and the rows up to ``step`` of a metrics.csv (a killed run logged past its last save)."""
+    if not path.exists():
+        return
+    lines = path.read_text().splitlines(keepends=True)
+    kept = lines[:1] + [ln for ln in lines[1:] if ln.split(",", 1)[0].isdigit() and int(ln.split(",", 1)[0]) <= step]
+    if len(kept) != len(lines):
+        tmp = path.with_suffix(".tmp")
+        tmp.write_text("".join(kept))
+        tmp.replace(path)
 
 
 def _write_weights(out: Path, args, ema: MiniOwl, step: int, images: int, seconds: float, finished: bool) -> None:
