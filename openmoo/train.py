@@ -4,7 +4,7 @@
     torchrun --nproc_per_node 2 -m openmoo.train --data data/paper --policy moo --steps 3000 --out runs/moo
 
 Masks come from a detector run once on each episode's first frame and cached beside the dataset
-(``DIR/detections/<detector>-<version>/<episode>.json``), so the policy trains with the detector's
+(``DIR/detections/<detector>-<version>/<episode>.json``, a miniowl's version with its weights' digest), so the policy trains with the detector's
 errors in the loop (default: the shipped miniowl). ``--detector oracle`` uses the simulator's
 segmentation instead; episodes whose objects the detector does not find are left out.
 

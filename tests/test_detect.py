@@ -1,4 +1,6 @@
 import time
+from importlib import resources
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -187,6 +189,28 @@ def test_miniowl_weights_folder_errors(tmp_path):
 
     with pytest.raises(DetectorError, match="missing config.json, model.safetensors"):
         MiniOwlDetector.load(tmp_path)
+
+
+def test_detection_caches_are_keyed_by_the_weights_not_only_the_trainer_version(tmp_path):
+    """Two runs of one trainer version write the same config version: their cached detections must not mix."""
+    import shutil
+
+    from safetensors.torch import load_file, save_file
+
+    from openmoo.detect import detector_tag
+    from openmoo.detect.miniowl import SHIPPED, MiniOwlDetector
+
+    shipped = Path(str(resources.files("openmoo.detect").joinpath(SHIPPED)))
+    a, b = tmp_path / "a", tmp_path / "b"
+    shutil.copytree(shipped, a)
+    shutil.copytree(shipped, b)
+    state = load_file(str(b / "model.safetensors"))
+    first = next(iter(state))
+    state[first] = state[first] + 1e-3
+    save_file(state, str(b / "model.safetensors"))
+    tag_a, tag_b = detector_tag(MiniOwlDetector.load(a)), detector_tag(MiniOwlDetector.load(b))
+    assert tag_a == detector_tag(MiniOwlDetector.load(shipped))  # the same weights: the same cache
+    assert tag_a != tag_b and tag_a.startswith("miniowl-") and tag_b.startswith("miniowl-")
 
 
 def test_threshold_sweep_trades_hits_for_rejection_monotonically():

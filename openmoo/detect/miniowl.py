@@ -29,6 +29,15 @@ FORMAT_VERSION = 1
 SHIPPED = "weights/miniowl"  # inside openmoo/detect/
 
 
+def weights_digest(folder: str | Path) -> str:
+    """The first 8 hex digits of the SHA-256 of a weights folder's tensors file."""
+    import hashlib
+
+    from openmoo.checkpoint import WEIGHTS, member
+
+    return hashlib.sha256(member(Path(folder), WEIGHTS).read_bytes()).hexdigest()[:8]
+
+
 def _block(cin: int, cout: int, stride: int) -> nn.Sequential:
     return nn.Sequential(nn.Conv2d(cin, cout, 3, stride, 1, bias=False), nn.BatchNorm2d(cout), nn.GELU())
 
@@ -134,7 +143,9 @@ class MiniOwlDetector:
         # bf16 autocast for the image tower where the CPU has bf16 (default; see openmoo.hardware); heads and logits stay fp32
         self.bf16 = fast_bf16() if bf16 is None else bf16
         self.config = config
-        self.version = str(config.get("version", "1"))
+        # name-version keys caches of detections (detector_tag); runs of one trainer version differ in
+        # their weights, so the weights' digest is part of it where it is known
+        self.version = str(config.get("version", "1")) + (f"+{digest}" if (digest := config.get("weights_digest")) else "")
         self.threshold = threshold
         self._text: dict[str, torch.Tensor] = {}
         self._reference: dict | None = None  # patch features of the reference images (per-query calibration)
@@ -176,6 +187,7 @@ class MiniOwlDetector:
         cfg, state = read_folder(folder, FORMAT_VERSION, DetectorError, "miniowl weights", " (train them with `moo train-detector`)")
         model = MiniOwl(**cfg["model"])
         load_into(model, state, folder, DetectorError)
+        cfg["weights_digest"] = weights_digest(folder)
         return cls(model, cfg, cfg.get("threshold", 0.0) if threshold is None else threshold)
 
     def _query_vectors(self, image_size: int, queries: list[Query]) -> torch.Tensor:
