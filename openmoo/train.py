@@ -384,10 +384,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="moo train", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    add_arguments(p)
-    train(p.parse_args(argv))
-    return 0
+    """``python -m openmoo.train ARGS`` is ``moo train ARGS``: the same parser and the same errors (no tracebacks)."""
+    from openmoo.cli import main as cli_main
+
+    return cli_main(["train", *(sys.argv[1:] if argv is None else argv)])
 
 
 if __name__ == "__main__":

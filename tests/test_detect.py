@@ -1,3 +1,4 @@
+import json
 import time
 from importlib import resources
 from pathlib import Path
@@ -211,6 +212,35 @@ def test_detection_caches_are_keyed_by_the_weights_not_only_the_trainer_version(
     tag_a, tag_b = detector_tag(MiniOwlDetector.load(a)), detector_tag(MiniOwlDetector.load(b))
     assert tag_a == detector_tag(MiniOwlDetector.load(shipped))  # the same weights: the same cache
     assert tag_a != tag_b and tag_a.startswith("miniowl-") and tag_b.startswith("miniowl-")
+    assert detector_tag(MiniOwlDetector.load(a, threshold=1.0)) != tag_a  # another threshold finds other objects
+    cfg = json.loads((a / "config.json").read_text())
+    (a / "config.json").write_text(json.dumps({**cfg, "text_templates": ["{}", "a photo of a {}"]}))
+    assert detector_tag(MiniOwlDetector.load(a)) != tag_a
+
+
+def test_miniowl_text_templates_are_a_prompt_ensemble(tmp_path):
+    import shutil
+
+    import torch
+
+    from openmoo.detect.miniowl import SHIPPED, MiniOwlDetector
+    from openmoo.text import TextEncoder
+
+    shipped = Path(str(resources.files("openmoo.detect").joinpath(SHIPPED)))
+    shutil.copytree(shipped, tmp_path / "w")
+    cfg = json.loads((tmp_path / "w" / "config.json").read_text())
+    templates = ["{}", "a photo of a {}"]
+    (tmp_path / "w" / "config.json").write_text(json.dumps({**cfg, "text_templates": templates}))
+    det = MiniOwlDetector.load(tmp_path / "w")
+    got = det._query_vectors(128, ["An image of a red soda can"])[0]
+    emb = det.model.embed_text(torch.from_numpy(TextEncoder.shared().embed([t.format("red soda can") for t in templates])))
+    want = torch.nn.functional.normalize(emb.mean(0), dim=-1)
+    assert torch.allclose(got, want, atol=1e-6) and not torch.allclose(got, emb[0], atol=1e-3)
+    plain = MiniOwlDetector.load(shipped)._query_vectors(128, ["red soda can"])[0]
+    assert torch.equal(plain, MiniOwlDetector.load(shipped).model.embed_text(torch.from_numpy(TextEncoder.shared().embed(["red soda can"])))[0])
+    (tmp_path / "w" / "config.json").write_text(json.dumps({**cfg, "text_templates": ["a photo of a"]}))
+    with pytest.raises(DetectorError, match="text_templates"):
+        MiniOwlDetector.load(tmp_path / "w")
 
 
 def test_threshold_sweep_trades_hits_for_rejection_monotonically():

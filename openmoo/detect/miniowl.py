@@ -29,13 +29,18 @@ FORMAT_VERSION = 1
 SHIPPED = "weights/miniowl"  # inside openmoo/detect/
 
 
-def weights_digest(folder: str | Path) -> str:
-    """The first 8 hex digits of the SHA-256 of a weights folder's tensors file."""
+def weights_digest(folder: str | Path, threshold: float) -> str:
+    """The first 8 hex digits of a SHA-256 over what decides a folder's detections: its tensors, its
+    config (threshold, text templates) and the threshold it is loaded with."""
     import hashlib
 
-    from openmoo.checkpoint import WEIGHTS, member
+    from openmoo.checkpoint import CONFIG, WEIGHTS, member
 
-    return hashlib.sha256(member(Path(folder), WEIGHTS).read_bytes()).hexdigest()[:8]
+    h = hashlib.sha256()
+    for name in (WEIGHTS, CONFIG):
+        h.update(member(Path(folder), name).read_bytes())
+    h.update(repr(float(threshold)).encode())
+    return h.hexdigest()[:8]
 
 
 def _block(cin: int, cout: int, stride: int) -> nn.Sequential:
@@ -147,6 +152,11 @@ class MiniOwlDetector:
         # their weights, so the weights' digest is part of it where it is known
         self.version = str(config.get("version", "1")) + (f"+{digest}" if (digest := config.get("weights_digest")) else "")
         self.threshold = threshold
+        # how a text query is put to the text encoder: "{}" is the description; several templates are
+        # a prompt ensemble (config.json "text_templates"; default the description alone)
+        self.text_templates = tuple(config.get("text_templates") or ("{}",))
+        if not all(isinstance(t, str) and t.count("{}") == 1 for t in self.text_templates):
+            raise DetectorError(f"miniowl config: text_templates must be strings with one {{}} each, got {self.text_templates}")
         self._text: dict[str, torch.Tensor] = {}
         self._reference: dict | None = None  # patch features of the reference images (per-query calibration)
 
@@ -187,8 +197,9 @@ class MiniOwlDetector:
         cfg, state = read_folder(folder, FORMAT_VERSION, DetectorError, "miniowl weights", " (train them with `moo train-detector`)")
         model = MiniOwl(**cfg["model"])
         load_into(model, state, folder, DetectorError)
-        cfg["weights_digest"] = weights_digest(folder)
-        return cls(model, cfg, cfg.get("threshold", 0.0) if threshold is None else threshold)
+        threshold = cfg.get("threshold", 0.0) if threshold is None else threshold
+        cfg["weights_digest"] = weights_digest(folder, threshold)
+        return cls(model, cfg, threshold)
 
     def _query_vectors(self, image_size: int, queries: list[Query]) -> torch.Tensor:
         from openmoo.text import TextEncoder
@@ -196,9 +207,12 @@ class MiniOwlDetector:
         texts = [strip_prompt(q) for q in queries if isinstance(q, str)]
         new = [t for t in dict.fromkeys(texts) if t not in self._text]
         if new:
-            emb = torch.from_numpy(TextEncoder.shared().embed(new))
-            with torch.no_grad():
-                for t, v in zip(new, self.model.embed_text(emb)):
+            templates = self.text_templates
+            emb = torch.from_numpy(TextEncoder.shared().embed([tpl.format(t) for t in new for tpl in templates]))
+            with torch.no_grad():  # a prompt ensemble: the mean of the templates' query embeddings
+                vecs = self.model.embed_text(emb).view(len(new), len(templates), -1)
+                vecs = vecs[:, 0] if len(templates) == 1 else F.normalize(vecs.mean(1), dim=-1)
+                for t, v in zip(new, vecs):
                     self._text[t] = v
         vecs = []
         for q in queries:
