@@ -27,10 +27,10 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from openmoo.argtypes import non_negative_float, non_negative_int, positive_int
+from openmoo.argtypes import non_negative_float, non_negative_int, positive_float, positive_int
 from openmoo.data.dataset import Dataset
 from openmoo.policy import POLICY_CLASSES, PRESETS, TokenPolicy, load_policy, make_policy, preset, save_policy, train_seconds
-from openmoo.windows import METRICS, ValidationSet, WindowSource, dataset_groundings, dataset_langs, episode_labels
+from openmoo.windows import METRICS, ValidationSet, WindowSource, dataset_groundings, dataset_langs, episode_labels, tall_targets
 
 
 # ------------------------------------------------------------------------------ the loop
@@ -75,6 +75,13 @@ def train(args: argparse.Namespace) -> Path:
     if missed and rank == 0:
         print(f"{args.detector}: objects not found in {missed}/{len(masks)} first frames; those episodes are left out", file=sys.stderr)
     langs = np.concatenate([dataset_langs(d, policy) for d in datasets])
+    weights = None
+    if args.tall_weight not in (None, 1.0):
+        tall = np.concatenate([tall_targets(d) for d in datasets])
+        weights = np.where(tall, args.tall_weight, 1.0)
+        if rank == 0:
+            print(f"--tall-weight {args.tall_weight:g}: {int(tall.sum())} of {len(tall)} episodes have a tall first object",
+                  file=sys.stderr)
     val = None
     if args.val_data and rank == 0:
         val = ValidationSet(args.val_data, policy, args.detector, max_windows=args.val_windows)
@@ -96,7 +103,8 @@ def train(args: argparse.Namespace) -> Path:
 
         dist.barrier()
     source = WindowSource([str(d.root) for d in datasets], cfg.history, masks, langs, args.seed + 1000 * rank + step, args.augment,
-                          shares=args.data_share, chunk=cfg.chunk, failed_steps=args.failed_steps, box_sizes=box_sizes)
+                          shares=args.data_share, chunk=cfg.chunk, failed_steps=args.failed_steps, box_sizes=box_sizes,
+                          weights=weights)
     loader = torch.utils.data.DataLoader(source, batch_size=args.batch, num_workers=args.loader_workers)
     metrics_path = out / "metrics.csv"
     columns = TRAIN_COLUMNS + (["goal_loss"] if cfg.aux_goal > 0 else []) + (val_columns(val, cfg.aux_goal > 0) if val is not None else [])
@@ -209,6 +217,7 @@ def _meta(policy, step: int, args, datasets: list[Dataset], seconds: float) -> d
         "dataset_episodes": sum(len(d) for d in datasets),
         "data_share": args.data_share,
         "failed_steps": args.failed_steps,
+        "tall_weight": args.tall_weight or 1.0,
         "detector": args.detector if policy.uses_mask else None,
         "steps": step,
         "batch": args.batch,
@@ -305,6 +314,11 @@ def _check_flags(args, policy, out: Path) -> None:
     trained_with = policy.meta.get("detector")
     if policy.uses_mask and trained_with and args.detector != trained_with:
         wrong.append(f"--detector {args.detector} (the run trained with {trained_with})")
+    run_weight = float(policy.meta.get("tall_weight", 1.0))  # the run's data order: left out, it continues as it was
+    if args.tall_weight is None:
+        args.tall_weight = run_weight
+    elif args.tall_weight != run_weight:
+        wrong.append(f"--tall-weight {args.tall_weight:g} (the run has {run_weight:g})")
     if wrong:
         raise TrainingError(f"{out}: --resume continues the run as it was made, but " + "; ".join(wrong)
                             + ". Leave these flags out, or start a new run with another --out")
@@ -338,6 +352,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--failed-steps", type=positive_int, metavar="N",
                    help="cut the tails of failed DAgger rollouts (meta policy_success false): train on their first N steps only "
                         "(default: every step)")
+    p.add_argument("--tall-weight", type=positive_float, metavar="W",
+                   help="draw windows of episodes whose first object is tall (its shape >= 10 cm high: cans, bottles, cereal "
+                        "boxes) W times as often per step (default 1)")
     p.add_argument("--policy", choices=list(POLICY_CLASSES), help="policy kind (default moo)")
     p.add_argument("--preset", help=f"size preset (default moo-cpu): {', '.join(PRESETS)}")
     p.add_argument("--history", type=positive_int, help="frames per window (default 6; the expert needs only the current one)")

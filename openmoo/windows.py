@@ -130,6 +130,29 @@ def goal_targets(proprio: np.ndarray, action: np.ndarray, offsets: np.ndarray) -
 
 
 # ------------------------------------------------------------------------------ training windows
+TALL_M = 0.10  # a tall object: its catalog shape stands at least this high (recipes/grasp_check.py's tall band)
+
+
+def tall_targets(ds: Dataset) -> np.ndarray:
+    """bool per episode: whether its first instruction object is tall (its catalog shape, in its
+    own frame, at least ``TALL_M`` high: soda cans, bottles, cereal boxes), for ``moo train
+    --tall-weight``. Objects the default catalog does not hold (a user's) count as not tall."""
+    from openmoo.catalog import CatalogError, load_catalog
+
+    cat, heights = load_catalog(), {}
+    out = np.zeros(len(ds), bool)
+    for i, meta in enumerate(ds.metas):
+        target = meta["targets"][0]
+        if target not in heights:
+            try:
+                shape = cat.get(target).shape
+                heights[target] = float(shape.hi[2] - shape.lo[2])
+            except CatalogError:
+                heights[target] = 0.0
+        out[i] = heights[target] >= TALL_M
+    return out
+
+
 class WindowSource(torch.utils.data.IterableDataset):
     """Endless random training windows over one or more datasets (e.g. demonstrations and DAgger
     rounds): a dataset by ``shares`` (default: in proportion to its steps), then (episode, step)
@@ -143,16 +166,25 @@ class WindowSource(torch.utils.data.IterableDataset):
 
     ``failed_steps`` N cuts the tails of failed DAgger rollouts: an episode whose meta says the
     policy failed (``policy_success`` False) gives windows from its first N steps only, and weighs
-    by those steps. Demonstrations and successful rollouts are read whole."""
+    by those steps. Demonstrations and successful rollouts are read whole.
+
+    ``weights`` (per episode, the datasets' episodes in order; e.g. ``--tall-weight``) multiply
+    each episode's chance within its dataset: an episode of weight 3 gives three times the windows
+    per step. The shares between datasets stay by their unweighted steps."""
 
     def __init__(self, roots: list[str], history: int, masks: list, langs: np.ndarray, seed: int, augment: bool,
                  shares: list[float] | None = None, chunk: int = 1, failed_steps: int | None = None,
-                 box_sizes: list | None = None):
+                 box_sizes: list | None = None, weights: np.ndarray | None = None):
         self.roots = [roots] if isinstance(roots, str) else list(roots)
         self.history, self.masks, self.langs = history, masks, langs
         self.box_sizes = box_sizes  # per episode (2, 2), for a policy with box_tokens (None: not in the batch)
         self.seed, self.augment, self.shares, self.chunk = seed, augment, shares, chunk
         self.failed_steps = failed_steps
+        if weights is not None:
+            weights = np.asarray(weights, dtype=float)
+            if weights.shape != (len(masks),) or not np.all(np.isfinite(weights)) or np.any(weights <= 0):
+                raise ValueError(f"WindowSource weights: one positive weight per episode ({len(masks)}), got shape {weights.shape}")
+        self.weights = weights
 
     def __iter__(self):
         from openmoo.policy.tokenizer import ActionTokenizer
@@ -170,16 +202,20 @@ class WindowSource(torch.utils.data.IterableDataset):
             if self.failed_steps is not None and len(usable):
                 failed = np.array([ds.metas[i].get("policy_success") is False for i in usable])
                 lengths = np.where(failed, np.minimum(lengths, self.failed_steps), lengths)
-            sets.append((frames, offsets, labels, usable, first, lengths))
+            chance = lengths / lengths.sum() if len(usable) else lengths  # per usable episode
+            if self.weights is not None and len(usable):
+                chance = lengths * self.weights[first + usable]
+                chance /= chance.sum()
+            sets.append((frames, offsets, labels, usable, first, lengths, chance))
             first += len(ds)
-        steps = np.array([ln.sum() for *_, ln in sets])
+        steps = np.array([s[5].sum() for s in sets])
         share = np.asarray(self.shares if self.shares else steps, dtype=float) * (steps > 0)
         share /= share.sum()
         info = torch.utils.data.get_worker_info()
         rng = np.random.default_rng([self.seed, info.id if info else 0])
         while True:
-            frames, offsets, labels, usable, first, lengths = sets[int(rng.choice(len(sets), p=share))]
-            j = int(rng.choice(len(usable), p=lengths / lengths.sum()))
+            frames, offsets, labels, usable, first, lengths, chance = sets[int(rng.choice(len(sets), p=share))]
+            j = int(rng.choice(len(usable), p=chance))
             i = int(usable[j])
             t = int(rng.integers(int(lengths[j])))  # the episode's steps, or a failed rollout's first failed_steps
             idx, pad = window_indices(t, self.history)

@@ -75,6 +75,46 @@ def test_box_tokens_are_refused_for_policies_without_dot_tokens_and_on_a_resume_
     assert r.returncode != 0 and "--box-tokens (the run has none)" in r.stderr
 
 
+def test_tall_weight_draws_episodes_of_tall_objects_more_often(data, tmp_path):
+    import numpy as np
+
+    from openmoo.data import Dataset
+    from openmoo.sim import TabletopEnv
+    from openmoo.windows import TALL_M, WindowSource, tall_targets
+
+    ds = Dataset(data)
+    tall = tall_targets(ds)
+    for i, meta in enumerate(ds.metas):  # the catalog's shape says what the scene shows: the object's top above the table
+        env = TabletopEnv(skill=meta["skill"], split=meta["split"], segmentation=False, image_size=32)
+        env.reset(seed=meta["seed"])
+        assert tall[i] == (env.world.obj(0).top_z >= TALL_M), meta["targets"][0]
+    env, both = TabletopEnv(skill="pick", split="core", segmentation=False, image_size=32), set()
+    for seed in range(30):  # and so on the core objects' scenes, tall and not (a quarter of them are tall)
+        env.reset(seed=seed)
+        shape = env.world.objects[0].spec.shape
+        assert (shape.hi[2] - shape.lo[2] >= TALL_M) == (env.world.obj(0).top_z >= TALL_M), env.world.objects[0].spec.id
+        both.add(bool(env.world.obj(0).top_z >= TALL_M))
+    assert both == {True, False}
+    masks = [np.zeros((128, 128), np.float32)] * len(ds)
+    langs = np.repeat(np.arange(len(ds), dtype=np.float32)[:, None], 384, 1)  # the window's lang names its episode
+    steps = np.array([ds.episode(i).steps for i in range(len(ds))], float)
+    weights = np.array([4.0] + [1.0] * (len(ds) - 1))
+    for w in (None, weights):
+        source = WindowSource([str(data)], 1, masks, langs, seed=0, augment=False, weights=w)
+        drawn = np.bincount([int(item["lang"][0]) for _, item in zip(range(3000), source)], minlength=len(ds)) / 3000
+        want = steps * (1 if w is None else w)
+        np.testing.assert_allclose(drawn, want / want.sum(), atol=0.03)
+    with pytest.raises(ValueError, match="one positive weight per episode"):
+        WindowSource([str(data)], 1, masks, langs, seed=0, augment=False, weights=np.zeros(len(ds)))
+    out = tmp_path / "moo"  # recorded in the run, and a resume that would change the data order is refused
+    subprocess.run(_train_cmd(data, out, "--detector", "oracle", "--steps", "2", "--tall-weight", "3"), check=True, capture_output=True)
+    assert json.loads((out / "config.json").read_text())["tall_weight"] == 3.0
+    r = subprocess.run(_train_cmd(data, out, "--detector", "oracle", "--resume", "--tall-weight", "2"), capture_output=True, text=True)
+    assert r.returncode != 0 and "--tall-weight 2 (the run has 3)" in r.stderr
+    r = subprocess.run(_train_cmd(data, out, "--detector", "oracle", "--tall-weight", "0", "--overwrite"), capture_output=True, text=True)
+    assert r.returncode != 0 and "--tall-weight: expected a finite number > 0" in r.stderr
+
+
 def test_box_sizes_in_training_are_the_ones_the_agent_gives_when_acting_in_the_same_scene(data):
     """Training reads box sizes from the cached first-frame detections; acting, from PolicyAgent's
     detection on the first frame: the same scene must give the same sizes (oracle boxes)."""
