@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from pathlib import Path
 
@@ -242,7 +243,9 @@ def _bench_dataset(args) -> int:
 def _train(args) -> int:
     from openmoo.train import train
 
-    print(f"checkpoint: {train(args)}")
+    out = train(args)
+    if int(os.environ.get("RANK", "0")) == 0:  # under torchrun, once
+        print(f"checkpoint: {out}")
     return 0
 
 
@@ -560,9 +563,11 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--json", action="store_true")
     d.set_defaults(fn=_dataset)
 
+    from openmoo.train import __doc__ as train_doc
     from openmoo.train import add_arguments
 
-    t = sub.add_parser("train", help="behaviour cloning of a MOO / RT-1 / VIMA-like policy (torchrun for DDP)")
+    t = sub.add_parser("train", help="behaviour cloning of a MOO / RT-1 / VIMA-like policy (torchrun for DDP)",
+                       description=train_doc, formatter_class=argparse.RawDescriptionHelpFormatter)
     add_arguments(t)
     t.set_defaults(fn=_train)
 

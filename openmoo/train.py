@@ -287,7 +287,8 @@ def _start(args, out: Path, device: str):
 
 
 def _check_flags(args, policy, out: Path) -> None:
-    """--resume with a model flag that contradicts the checkpoint is refused (it would be ignored)."""
+    """--resume with a model flag that contradicts the checkpoint is refused (it would be ignored), and
+    so is a --tall-weight other than the run's (it would change the data order); left out, it is the run's."""
     cfg = policy.config
     given = {f: getattr(args, f) for f in MODEL_FLAGS if getattr(args, f) is not None}
     wrong = []

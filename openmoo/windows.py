@@ -133,16 +133,23 @@ def goal_targets(proprio: np.ndarray, action: np.ndarray, offsets: np.ndarray) -
 TALL_M = 0.10  # a tall object: its catalog shape stands at least this high (recipes/grasp_check.py's tall band)
 
 
+TALL_GRASPS = ("pick", "move_near", "place_into")  # skills that grasp their first object as it stands (knock-over
+# pushes it, place-upright grasps it lying)
+
+
 def tall_targets(ds: Dataset) -> np.ndarray:
-    """bool per episode: whether its first instruction object is tall (its catalog shape, in its
-    own frame, at least ``TALL_M`` high: soda cans, bottles, cereal boxes), for ``moo train
-    --tall-weight``. Objects the default catalog does not hold (a user's) count as not tall."""
+    """bool per episode: whether it grasps a tall object as it stands (a skill of ``TALL_GRASPS``
+    whose first instruction object's catalog shape is at least ``TALL_M`` high in its own frame:
+    soda cans, bottles, cereal boxes), for ``moo train --tall-weight``. Objects the default
+    catalog does not hold (a user's) count as not tall."""
     from openmoo.catalog import CatalogError, load_catalog
 
     cat, heights = load_catalog(), {}
     out = np.zeros(len(ds), bool)
     for i, meta in enumerate(ds.metas):
         target = meta["targets"][0]
+        if meta["skill"] not in TALL_GRASPS:
+            continue
         if target not in heights:
             try:
                 shape = cat.get(target).shape
@@ -182,8 +189,10 @@ class WindowSource(torch.utils.data.IterableDataset):
         self.failed_steps = failed_steps
         if weights is not None:
             weights = np.asarray(weights, dtype=float)
-            if weights.shape != (len(masks),) or not np.all(np.isfinite(weights)) or np.any(weights <= 0):
-                raise ValueError(f"WindowSource weights: one positive weight per episode ({len(masks)}), got shape {weights.shape}")
+            if weights.shape != (len(masks),):
+                raise ValueError(f"WindowSource weights: one per episode ({len(masks)}), got shape {weights.shape}")
+            if not np.all(np.isfinite(weights) & (weights > 0)):
+                raise ValueError(f"WindowSource weights must be finite and above 0, got {weights[~(np.isfinite(weights) & (weights > 0))][:5]}")
         self.weights = weights
 
     def __iter__(self):

@@ -344,6 +344,12 @@ def test_train_detector_init_starts_from_given_weights_and_resume_keeps_them(tmp
     assert main(["train-detector", "--steps", "1", "--init", str(tmp_path / "none"), "--out", str(tmp_path / "b")]) == 2
     err = capsys.readouterr().err
     assert "--init" in err and "none" in err
+    v2 = tmp_path / "v2"  # version 2 by name, kept beside the shipped weights
+    assert main(["train-detector", "--batch", "2", "--render-workers", "0", "--minutes", "0", "--init", "miniowl-v2", "--out", str(v2)]) == 0
+    assert json.loads((v2 / "config.json").read_text())["train"]["init"] == "miniowl-v2"
+    want = make_detector("miniowl-v2").model.state_dict()
+    got = load_file(str(v2 / "model.safetensors"))
+    assert all(torch.equal(got[k], want[k]) for k in want)
 
 
 def test_an_unfinished_detector_run_leaves_loadable_weights_marked_unfinished(tmp_path):

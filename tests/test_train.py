@@ -104,10 +104,26 @@ def test_tall_weight_draws_episodes_of_tall_objects_more_often(data, tmp_path):
         drawn = np.bincount([int(item["lang"][0]) for _, item in zip(range(3000), source)], minlength=len(ds)) / 3000
         want = steps * (1 if w is None else w)
         np.testing.assert_allclose(drawn, want / want.sum(), atol=0.03)
-    with pytest.raises(ValueError, match="one positive weight per episode"):
+    with pytest.raises(ValueError, match="finite and above 0"):
         WindowSource([str(data)], 1, masks, langs, seed=0, augment=False, weights=np.zeros(len(ds)))
+    with pytest.raises(ValueError, match="one per episode"):
+        WindowSource([str(data)], 1, masks, langs, seed=0, augment=False, weights=np.ones(len(ds) + 1))
+    # only grasps of an object as it stands: knock-over and place-upright objects are tall in their own frame but not grasped so
+    from openmoo.catalog import load_catalog
+
+    tall_ids = [o.id for o in load_catalog() if o.shape.hi[2] - o.shape.lo[2] >= TALL_M]
+
+    class Metas:
+        metas = [{"skill": s, "targets": [tall_ids[0]]} for s in ("pick", "move_near", "place_into", "knock_over", "place_upright")]
+
+        def __len__(self):
+            return len(self.metas)
+
+    assert tall_targets(Metas()).tolist() == [True, True, True, False, False]
     out = tmp_path / "moo"  # recorded in the run, and a resume that would change the data order is refused
-    subprocess.run(_train_cmd(data, out, "--detector", "oracle", "--steps", "2", "--tall-weight", "3"), check=True, capture_output=True)
+    r = subprocess.run(_train_cmd(data, out, "--detector", "oracle", "--steps", "2", "--tall-weight", "3"), check=True, capture_output=True,
+                       text=True)
+    assert f"--tall-weight 3: {int(tall.sum())} of {len(ds)} episodes have a tall first object" in r.stderr  # the weights train() built
     assert json.loads((out / "config.json").read_text())["tall_weight"] == 3.0
     r = subprocess.run(_train_cmd(data, out, "--detector", "oracle", "--resume", "--tall-weight", "2"), capture_output=True, text=True)
     assert r.returncode != 0 and "--tall-weight 2 (the run has 3)" in r.stderr

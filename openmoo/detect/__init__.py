@@ -7,7 +7,8 @@
 
 Backends: ``oracle`` (ground truth from segmentation: build ``OracleDetector(seg, names)``),
 ``owlvit`` / ``owlv2`` (Hugging Face transformers, real weights from a folder or the hub cache),
-``miniowl`` (the compact OWL-ViT-style detector trained here on simulator renders).
+``miniowl`` (the compact OWL-ViT-style detector trained here on simulator renders; ``miniowl-v2``
+its previous version, kept for the policies trained with its masks).
 """
 
 from __future__ import annotations
@@ -39,7 +40,16 @@ def _miniowl(**kw):
     return MiniOwlDetector.load(**kw)
 
 
-DETECTORS: dict[str, Callable[..., Detector]] = {"owlvit": _owlvit, "owlv2": _owlv2, "miniowl": _miniowl}
+def _miniowl_v2(**kw):
+    from importlib import resources
+
+    from openmoo.detect.miniowl import MiniOwlDetector
+
+    return MiniOwlDetector.load(path=str(resources.files("openmoo.detect").joinpath("weights/miniowl-v2")), **kw)
+
+
+# miniowl-v2: the previous shipped version, whose masks the shipped MOO policy was trained with
+DETECTORS: dict[str, Callable[..., Detector]] = {"owlvit": _owlvit, "owlv2": _owlv2, "miniowl": _miniowl, "miniowl-v2": _miniowl_v2}
 
 
 def register_detector(name: str, factory: Callable[..., Detector]) -> None:

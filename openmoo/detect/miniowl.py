@@ -32,6 +32,10 @@ SHIPPED = "weights/miniowl"  # inside openmoo/detect/
 def weights_digest(folder: str | Path, threshold: float) -> str:
     """The first 8 hex digits of a SHA-256 over what decides a folder's detections: its tensors, its
     config (threshold, text templates) and the threshold it is loaded with."""
+    return _digest(_files_digest(folder), threshold)
+
+
+def _files_digest(folder: str | Path) -> str:
     import hashlib
 
     from openmoo.checkpoint import CONFIG, WEIGHTS, member
@@ -39,8 +43,13 @@ def weights_digest(folder: str | Path, threshold: float) -> str:
     h = hashlib.sha256()
     for name in (WEIGHTS, CONFIG):
         h.update(member(Path(folder), name).read_bytes())
-    h.update(repr(float(threshold)).encode())
-    return h.hexdigest()[:8]
+    return h.hexdigest()
+
+
+def _digest(files: str, threshold: float) -> str:
+    import hashlib
+
+    return hashlib.sha256(f"{files} {float(threshold)!r}".encode()).hexdigest()[:8]
 
 
 def _block(cin: int, cout: int, stride: int) -> nn.Sequential:
@@ -154,9 +163,11 @@ class MiniOwlDetector:
         self.threshold = threshold
         # how a text query is put to the text encoder: "{}" is the description; several templates are
         # a prompt ensemble (config.json "text_templates"; default the description alone)
-        self.text_templates = tuple(config.get("text_templates") or ("{}",))
-        if not all(isinstance(t, str) and t.count("{}") == 1 for t in self.text_templates):
-            raise DetectorError(f"miniowl config: text_templates must be strings with one {{}} each, got {self.text_templates}")
+        templates = config.get("text_templates") or ["{}"]
+        if not (isinstance(templates, list) and all(isinstance(t, str) and t.count("{}") == 1 for t in templates)):
+            raise DetectorError(f"miniowl config.json: text_templates must be a list of strings with one {{}} each (where the "
+                                f"description goes), e.g. [\"{{}}\", \"a photo of a {{}}\"]; got {templates!r}")
+        self.text_templates = tuple(templates)
         self._text: dict[str, torch.Tensor] = {}
         self._reference: dict | None = None  # patch features of the reference images (per-query calibration)
 
@@ -194,11 +205,16 @@ class MiniOwlDetector:
         from openmoo.checkpoint import load_into, read_folder
 
         folder = Path(path) if path else Path(str(resources.files("openmoo.detect").joinpath(SHIPPED)))
-        cfg, state = read_folder(folder, FORMAT_VERSION, DetectorError, "miniowl weights", " (train them with `moo train-detector`)")
+        files = None
+        for _ in range(5):  # a training run may save into the folder meanwhile: the digest must be of the files loaded
+            cfg, state = read_folder(folder, FORMAT_VERSION, DetectorError, "miniowl weights", " (train them with `moo train-detector`)")
+            before, files = files, _files_digest(folder)
+            if files == before:
+                break
         model = MiniOwl(**cfg["model"])
         load_into(model, state, folder, DetectorError)
         threshold = cfg.get("threshold", 0.0) if threshold is None else threshold
-        cfg["weights_digest"] = weights_digest(folder, threshold)
+        cfg["weights_digest"] = _digest(files, threshold)
         return cls(model, cfg, threshold)
 
     def _query_vectors(self, image_size: int, queries: list[Query]) -> torch.Tensor:
@@ -208,7 +224,7 @@ class MiniOwlDetector:
         new = [t for t in dict.fromkeys(texts) if t not in self._text]
         if new:
             templates = self.text_templates
-            emb = torch.from_numpy(TextEncoder.shared().embed([tpl.format(t) for t in new for tpl in templates]))
+            emb = torch.from_numpy(TextEncoder.shared().embed([tpl.replace("{}", t) for t in new for tpl in templates]))
             with torch.no_grad():  # a prompt ensemble: the mean of the templates' query embeddings
                 vecs = self.model.embed_text(emb).view(len(new), len(templates), -1)
                 vecs = vecs[:, 0] if len(templates) == 1 else F.normalize(vecs.mean(1), dim=-1)

@@ -42,6 +42,7 @@ from openmoo.detect.miniowl import FORMAT_VERSION, NAME, MiniOwl, cxcywh_to_xyxy
 from openmoo.detect.training.scenes import (MIN_PIXELS, Relations, attribute_negatives, crop, hard_distractors, render_scene,
                                             training_generated_objects)
 
+INIT_NAMES = (NAME, "miniowl-v2")  # --init by name: the shipped weights, or version 2 (openmoo.detect.DETECTORS)
 VERSION = "4"  # bump when the recipe changes: detection caches are keyed by name-version (3: the fixed catalog descriptions; 4: the composition recipe)
 NEGATIVE_CANDIDATES = 400  # absent objects a scene's attribute negatives are drawn from (a sample of the pool: speed)
 
@@ -237,7 +238,7 @@ def train(args: argparse.Namespace) -> Path:
         from openmoo.hardware import fast_bf16
 
         args.bf16 = fast_bf16()
-    if args.init and args.init != NAME:  # a folder, recorded (and checked on --resume) wherever the command runs from
+    if args.init and args.init not in INIT_NAMES:  # a folder, recorded (and checked on --resume) wherever the command runs from
         args.init = str(Path(args.init).resolve())
     if args.procedural_share > 0 and args.procedural_objects == 0:
         raise ValueError("--procedural-share needs a pool: --procedural-objects N (N >= 1)")
@@ -358,7 +359,12 @@ def _initialise(init: str, model: MiniOwl, ema: MiniOwl) -> None:
     from openmoo.detect.miniowl import MiniOwlDetector
 
     try:
-        det = MiniOwlDetector.load(None if init == NAME else init)
+        if init in INIT_NAMES:
+            from openmoo.detect import make_detector
+
+            det = make_detector(init)
+        else:
+            det = MiniOwlDetector.load(init)
     except DetectorError as e:
         raise ValueError(f"--init {init}: {e}") from None
     except (KeyError, TypeError) as e:  # a config without, or with other, model settings
@@ -432,8 +438,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--procedural-objects", type=non_negative_int, default=2000, help="size of the pool of procedural objects")
     p.add_argument("--procedural-seed", type=_training_generator_seed, default=1, help="generator seed of that pool "
                    f"(never a held-out one: {', '.join(map(str, HELDOUT_GENERATOR_SEEDS))})")
-    p.add_argument("--init", default=None, metavar="DETECTOR", help=f"start from these miniowl weights (a folder, or {NAME!r} "
-                   "for the shipped ones) instead of random ones: fine-tuning (off: the shipped recipe)")
+    p.add_argument("--init", default=None, metavar="DETECTOR", help=f"start from these miniowl weights (a folder, {NAME!r} "
+                   "for the shipped ones or miniowl-v2 for version 2) instead of random ones: fine-tuning (off: train from scratch)")
     p.add_argument("--hard-negatives", action=argparse.BooleanOptionalAction, default=False, help="negatives first of a queried "
                    "object's colour and another shape and of its shape and another colour (off: the shipped recipe)")
 
