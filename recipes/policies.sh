@@ -10,18 +10,21 @@
 #   recipes/policies.sh moo-nomask   # MOO with an all-zero mask (the no-grounding control)
 #
 # Environment: MOO (the command, default `moo`), WORKERS (default 2), STEPS (default 15000),
+# DETECTOR (moo and vima_like: the masks to train with, default miniowl-v2 for moo, miniowl for vima_like),
 # TRAIN_ARGS (more `moo train` options, e.g. TRAIN_ARGS="--lr 5e-4"; word-split).
 set -euo pipefail
 name=${1:?usage: recipes/policies.sh moo|rt1|vima_like|moo-oracle|moo-nomask}
 MOO=${MOO:-moo}
 WORKERS=${WORKERS:-2}
 STEPS=${STEPS:-15000}
+# The shipped MOO was trained with miniowl version 2's masks (miniowl-v2) and is evaluated with the
+# detector it ships with (miniowl, version 4); DETECTOR=miniowl trains with version 4's masks instead.
 case "$name" in
-  moo)        kind=moo;       detector=miniowl ;;
-  rt1)        kind=rt1;       detector=miniowl ;;  # RT-1 reads no mask; the detector is not used
-  vima_like)  kind=vima_like; detector=miniowl ;;
-  moo-oracle) kind=moo;       detector=oracle ;;
-  moo-nomask) kind=moo;       detector=none ;;
+  moo)        kind=moo;       detector=${DETECTOR:-miniowl-v2}; eval_detector=miniowl ;;
+  rt1)        kind=rt1;       detector=miniowl;    eval_detector=miniowl ;;  # RT-1 reads no mask; the detector is not used
+  vima_like)  kind=vima_like; detector=${DETECTOR:-miniowl}; eval_detector=miniowl ;;
+  moo-oracle) kind=moo;       detector=oracle;     eval_detector=oracle ;;
+  moo-nomask) kind=moo;       detector=none;       eval_detector=none ;;
   *) echo "unknown recipe $name: moo, rt1, vima_like, moo-oracle or moo-nomask" >&2; exit 2 ;;
 esac
 
@@ -36,5 +39,5 @@ resume=()
 $MOO train --data data/paper10k --val-data data/val --policy "$kind" --preset moo-cpu --history 1 --gripper-token --steps "$STEPS" \
   --batch 32 --threads 2 --save-every 500 --keep-every 2500 --val-every 1000 --detector "$detector" --out "$run" "${resume[@]}" ${TRAIN_ARGS:-}
 
-# 3. closed loop: five skills x three splits x 50 episodes, with the same mask source
-$MOO eval --policy "$run" --skills all --episodes 50 --workers "$WORKERS" --detector "$detector" --out "results/$name"
+# 3. closed loop: five skills x three splits x 50 episodes, with the shipped detector (the controls: their own mask source)
+$MOO eval --policy "$run" --skills all --episodes 50 --workers "$WORKERS" --detector "$eval_detector" --out "results/$name"
