@@ -28,9 +28,9 @@ import numpy as np
 import torch
 
 from openmoo.argtypes import non_negative_float, non_negative_int, positive_float, positive_int
-from openmoo.data.dataset import Dataset
+from openmoo.data.dataset import Dataset, tall_targets
 from openmoo.policy import POLICY_CLASSES, PRESETS, TokenPolicy, load_policy, make_policy, preset, save_policy, train_seconds
-from openmoo.windows import METRICS, ValidationSet, WindowSource, dataset_groundings, dataset_langs, episode_labels, tall_targets
+from openmoo.windows import METRICS, ValidationSet, WindowSource, dataset_groundings, dataset_langs, episode_labels
 
 
 # ------------------------------------------------------------------------------ the loop
@@ -402,10 +402,18 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``python -m openmoo.train ARGS`` is ``moo train ARGS``: the same parser and the same errors (no tracebacks)."""
-    from openmoo.cli import main as cli_main
-
-    return cli_main(["train", *(sys.argv[1:] if argv is None else argv)])
+    """``python -m openmoo.train ARGS`` (what torchrun launches) is ``moo train ARGS``, with the same errors (no tracebacks)."""
+    p = argparse.ArgumentParser(prog="moo train", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    add_arguments(p)
+    args = p.parse_args(argv)
+    try:
+        out = train(args)
+    except (ValueError, RuntimeError) as e:  # bad input: say what was expected, as `moo train` does
+        print(f"moo train: error: {e}", file=sys.stderr)
+        return 2
+    if int(os.environ.get("RANK", "0")) == 0:
+        print(f"checkpoint: {out}")
+    return 0
 
 
 if __name__ == "__main__":

@@ -130,36 +130,6 @@ def goal_targets(proprio: np.ndarray, action: np.ndarray, offsets: np.ndarray) -
 
 
 # ------------------------------------------------------------------------------ training windows
-TALL_M = 0.10  # a tall object: its catalog shape stands at least this high (recipes/grasp_check.py's tall band)
-
-
-TALL_GRASPS = ("pick", "move_near", "place_into")  # skills that grasp their first object as it stands (knock-over
-# pushes it, place-upright grasps it lying)
-
-
-def tall_targets(ds: Dataset) -> np.ndarray:
-    """bool per episode: whether it grasps a tall object as it stands (a skill of ``TALL_GRASPS``
-    whose first instruction object's catalog shape is at least ``TALL_M`` high in its own frame:
-    soda cans, bottles, cereal boxes), for ``moo train --tall-weight``. Objects the default
-    catalog does not hold (a user's) count as not tall."""
-    from openmoo.catalog import CatalogError, load_catalog
-
-    cat, heights = load_catalog(), {}
-    out = np.zeros(len(ds), bool)
-    for i, meta in enumerate(ds.metas):
-        target = meta["targets"][0]
-        if meta["skill"] not in TALL_GRASPS:
-            continue
-        if target not in heights:
-            try:
-                shape = cat.get(target).shape
-                heights[target] = float(shape.hi[2] - shape.lo[2])
-            except CatalogError:
-                heights[target] = 0.0
-        out[i] = heights[target] >= TALL_M
-    return out
-
-
 class WindowSource(torch.utils.data.IterableDataset):
     """Endless random training windows over one or more datasets (e.g. demonstrations and DAgger
     rounds): a dataset by ``shares`` (default: in proportion to its steps), then (episode, step)

@@ -80,7 +80,8 @@ def test_tall_weight_draws_episodes_of_tall_objects_more_often(data, tmp_path):
 
     from openmoo.data import Dataset
     from openmoo.sim import TabletopEnv
-    from openmoo.windows import TALL_M, WindowSource, tall_targets
+    from openmoo.data.dataset import TALL_M, tall_targets
+    from openmoo.windows import WindowSource
 
     ds = Dataset(data)
     tall = tall_targets(ds)

@@ -256,7 +256,9 @@ class MiniOwlDetector:
         logits = self.model.logits(feats, q[None])[0]  # (Q, P)
         if self._reference is not None:
             logits = self._calibrate(logits, q)
-        boxes = cxcywh_to_xyxy(feats["box"][0]) * torch.tensor([w, h, w, h], dtype=torch.float32)
+        # boxes in the image's pixels, clipped to it (a box head may reach a little past an edge)
+        boxes = (cxcywh_to_xyxy(feats["box"][0]) * torch.tensor([w, h, w, h], dtype=torch.float32)).clamp(min=0)
+        boxes = torch.minimum(boxes, torch.tensor([w, h, w, h], dtype=torch.float32))
         out = []
         for k in range(len(queries)):
             r = QueryResult(k)
