@@ -27,26 +27,24 @@ def positive_int(text: str) -> int:
     return _int_at_least(text, 1, "a whole number >= 1")
 
 
-def non_negative_float(text: str) -> float:
-    """Weights that may be 0 but not negative (--aux-goal, ...)."""
+def _float_above(text: str, low: float, strict: bool, expected: str) -> float:
     try:
         value = float(text)
     except ValueError:
         value = None
-    if value is None or not math.isfinite(value) or value < 0:
-        raise argparse.ArgumentTypeError(f"expected a finite number >= 0, got {text!r}")
+    if value is None or not math.isfinite(value) or value < low or (strict and value == low):
+        raise argparse.ArgumentTypeError(f"expected {expected}, got {text!r}")
     return value
+
+
+def non_negative_float(text: str) -> float:
+    """Weights that may be 0 but not negative (--aux-goal, ...)."""
+    return _float_above(text, 0.0, False, "a finite number >= 0")
 
 
 def positive_float(text: str) -> float:
     """Weights that must be above 0 (--tall-weight, ...)."""
-    try:
-        value = float(text)
-    except ValueError:
-        value = None
-    if value is None or not math.isfinite(value) or value <= 0:
-        raise argparse.ArgumentTypeError(f"expected a finite number > 0, got {text!r}")
-    return value
+    return _float_above(text, 0.0, True, "a finite number > 0")
 
 
 def non_empty(example: str):

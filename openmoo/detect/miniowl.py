@@ -257,8 +257,8 @@ class MiniOwlDetector:
         if self._reference is not None:
             logits = self._calibrate(logits, q)
         # boxes in the image's pixels, clipped to it (a box head may reach a little past an edge)
-        boxes = (cxcywh_to_xyxy(feats["box"][0]) * torch.tensor([w, h, w, h], dtype=torch.float32)).clamp(min=0)
-        boxes = torch.minimum(boxes, torch.tensor([w, h, w, h], dtype=torch.float32))
+        size = torch.tensor([w, h, w, h], dtype=torch.float32)
+        boxes = torch.clamp(cxcywh_to_xyxy(feats["box"][0]) * size, min=torch.zeros(4), max=size)
         out = []
         for k in range(len(queries)):
             r = QueryResult(k)
