@@ -76,9 +76,10 @@ def member(folder: str | Path, name: str) -> Path:
     return folder / name
 
 
-def read_json(path: Path, error: type[Exception], what: str) -> dict:
+def read_json(path: Path, error: type[Exception], what: str, text: bytes | None = None) -> dict:
+    """The JSON object in ``path`` (or in ``text``, its bytes already read)."""
     try:
-        meta = json.loads(path.read_text())
+        meta = json.loads(path.read_bytes() if text is None else text)
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
         raise error(f"{path}: the {what}'s config is unreadable ({e}); the folder is damaged: "
                     "save or copy it again (a run folder: resume from a copy under checkpoints/)") from None
@@ -87,24 +88,34 @@ def read_json(path: Path, error: type[Exception], what: str) -> dict:
     return meta
 
 
-def read_folder(folder: str | Path, version, error: type[Exception], what: str, hint: str = "") -> tuple[dict, dict]:
-    """The folder's config (format version checked) and its tensors; ``error`` names what is wrong."""
+def read_folder(folder: str | Path, version, error: type[Exception], what: str, hint: str = "",
+                digest: bool = False) -> tuple[dict, dict] | tuple[dict, dict, str]:
+    """The folder's config (format version checked) and its tensors; ``error`` names what is wrong.
+    With ``digest``, also the SHA-256 (hex) over the very bytes parsed, weights then config, so it
+    names what was loaded even if a save replaces the files meanwhile."""
     from safetensors import SafetensorError
-    from safetensors.torch import load_file
+    from safetensors.torch import load as load_bytes
 
     folder = Path(folder)
     cfg_path, w_path = member(folder, CONFIG), member(folder, WEIGHTS)
     missing = [p.name for p in (cfg_path, w_path) if not p.exists()]
     if missing:
         raise error(f"{folder}: {what} folder is missing {', '.join(missing)}{hint}")
-    meta = read_json(cfg_path, error, what)
+    try:
+        cfg_bytes = cfg_path.read_bytes()
+    except OSError as e:
+        raise error(f"{cfg_path}: the {what}'s config is unreadable ({e}); copy the folder again") from None
+    meta = read_json(cfg_path, error, what, text=cfg_bytes)
     if meta.get("format_version") != version:
         raise error(f"{cfg_path}: {what} format version {meta.get('format_version')}, this openmoo reads {version}")
     try:
-        state = load_file(str(w_path))
+        w_bytes = w_path.read_bytes()
+        state = load_bytes(w_bytes)
     except (SafetensorError, OSError, ValueError) as e:
         raise error(f"{w_path}: not a readable safetensors file ({e}); the weights are truncated or damaged: copy them again") from None
-    return meta, state
+    if not digest:
+        return meta, state
+    return meta, state, hashlib.sha256(w_bytes + cfg_bytes).hexdigest()
 
 
 def load_into(module, state: dict, folder: str | Path, error: type[Exception]) -> None:

@@ -41,11 +41,9 @@ def _miniowl(**kw):
 
 
 def _miniowl_v2(**kw):
-    from importlib import resources
+    from openmoo.detect.miniowl import SHIPPED_V2, MiniOwlDetector, shipped_folder
 
-    from openmoo.detect.miniowl import MiniOwlDetector
-
-    return MiniOwlDetector.load(path=str(resources.files("openmoo.detect").joinpath("weights/miniowl-v2")), **kw)
+    return MiniOwlDetector.load(path=shipped_folder(SHIPPED_V2), **kw)
 
 
 # miniowl-v2: the previous shipped version, whose masks the shipped MOO policy was trained with

@@ -27,23 +27,12 @@ from openmoo.detect.base import Detection, DetectorError, Query, QueryResult, ch
 NAME = "miniowl"
 FORMAT_VERSION = 1
 SHIPPED = "weights/miniowl"  # inside openmoo/detect/
+SHIPPED_V2 = "weights/miniowl-v2"  # the previous shipped version, whose masks the shipped MOO policy learnt from
 
 
-def weights_digest(folder: str | Path, threshold: float) -> str:
-    """The first 8 hex digits of a SHA-256 over what decides a folder's detections: its tensors, its
-    config (threshold, text templates) and the threshold it is loaded with."""
-    return _digest(_files_digest(folder), threshold)
-
-
-def _files_digest(folder: str | Path) -> str:
-    import hashlib
-
-    from openmoo.checkpoint import CONFIG, WEIGHTS, member
-
-    h = hashlib.sha256()
-    for name in (WEIGHTS, CONFIG):
-        h.update(member(Path(folder), name).read_bytes())
-    return h.hexdigest()
+def shipped_folder(name: str = SHIPPED) -> Path:
+    """The folder of weights shipped inside the package (``SHIPPED`` or ``SHIPPED_V2``)."""
+    return Path(str(resources.files("openmoo.detect").joinpath(name)))
 
 
 def _digest(files: str, threshold: float) -> str:
@@ -204,13 +193,9 @@ class MiniOwlDetector:
     def load(cls, path: str | Path | None = None, threshold: float | None = None) -> "MiniOwlDetector":
         from openmoo.checkpoint import load_into, read_folder
 
-        folder = Path(path) if path else Path(str(resources.files("openmoo.detect").joinpath(SHIPPED)))
-        files = None
-        for _ in range(5):  # a training run may save into the folder meanwhile: the digest must be of the files loaded
-            cfg, state = read_folder(folder, FORMAT_VERSION, DetectorError, "miniowl weights", " (train them with `moo train-detector`)")
-            before, files = files, _files_digest(folder)
-            if files == before:
-                break
+        folder = Path(path) if path else shipped_folder()
+        cfg, state, files = read_folder(folder, FORMAT_VERSION, DetectorError, "miniowl weights",
+                                        " (train them with `moo train-detector`)", digest=True)
         model = MiniOwl(**cfg["model"])
         load_into(model, state, folder, DetectorError)
         threshold = cfg.get("threshold", 0.0) if threshold is None else threshold
