@@ -66,7 +66,7 @@ def train(args: argparse.Namespace) -> Path:
         episode_labels(d)  # reads and checks every label array now (a bad one is named), not in a loader worker
     if args.data_share and len(args.data_share) != len(datasets):
         raise ValueError(f"--data-share needs one share per --data folder ({len(datasets)}), got {len(args.data_share)}")
-    groundings = [dataset_groundings(d, policy, args.detector) for d in datasets]
+    groundings = [dataset_groundings(d, policy, args.detector, progress=rank == 0) for d in datasets]
     masks = [m for g in groundings for m in g[0]]
     box_sizes = [b for g in groundings for b in g[1]] if policy.reads_boxes else None
     missed = sum(m is None for m in masks)

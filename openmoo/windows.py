@@ -43,26 +43,34 @@ def episode_masks(ds: Dataset, detector: str, size: int) -> list[np.ndarray | No
     return episode_groundings(ds, detector, size)[0]
 
 
-def episode_groundings(ds: Dataset, detector: str, size: int) -> tuple[list[np.ndarray | None], list[np.ndarray]]:
+def episode_groundings(ds: Dataset, detector: str, size: int, progress: bool = True) -> tuple[list[np.ndarray | None], list[np.ndarray]]:
     """:func:`episode_masks` and, from the same detections, each episode's box sizes
-    (:func:`openmoo.mask.box_sizes`, (2, 2); zeros where the mask is None)."""
+    (:func:`openmoo.mask.box_sizes`, (2, 2); zeros where the mask is None). ``progress`` shows a bar
+    over the episodes the detector has to run on (none when every one is cached)."""
+    from tqdm import tqdm
+
     from openmoo.detect import detector_tag, first_frame_boxes
 
-    cache_dir = ds.root / "detections" / detector_tag(detector)
+    tag = detector_tag(detector)
+    cache_dir = ds.root / "detections" / tag
     cache_dir.mkdir(parents=True, exist_ok=True)
-    out, sizes = [], []
+    recs = []
     for i, path in enumerate(ds.paths):
-        f = cache_dir / f"{path.stem}.json"
-        ep = ds.episode(i)
-        rec = _cached(f)
-        if rec is None or rec.get("episode") != ep.fingerprint or rec.get("queries") != ep.meta["target_names"]:
-            rgb0 = ep.rgb(0)
-            boxes = first_frame_boxes(detector, rgb0, ep.meta["target_names"], seg=ep.seg0() if detector == "oracle" else None)
-            rec = {"detector": detector_tag(detector), "episode": ep.fingerprint, "queries": ep.meta["target_names"], "boxes": boxes,
+        rec, ep = _cached(cache_dir / f"{path.stem}.json"), ds.episode(i)
+        fresh = rec is not None and rec.get("episode") == ep.fingerprint and rec.get("queries") == ep.meta["target_names"]
+        recs.append(rec if fresh else None)
+    todo = [i for i, rec in enumerate(recs) if rec is None]
+    for i in tqdm(todo, desc=f"masks {tag} ({ds.root.name})", unit="ep", disable=not progress or not todo, mininterval=2):
+        ep, f = ds.episode(i), cache_dir / f"{ds.paths[i].stem}.json"
+        rgb0 = ep.rgb(0)
+        boxes = first_frame_boxes(detector, rgb0, ep.meta["target_names"], seg=ep.seg0() if detector == "oracle" else None)
+        recs[i] = {"detector": tag, "episode": ep.fingerprint, "queries": ep.meta["target_names"], "boxes": boxes,
                    "image_size": int(rgb0.shape[0])}
-            tmp = f.with_suffix(f".tmp{os.getpid()}")  # DDP ranks may write the same entry: each its own tmp
-            tmp.write_text(json.dumps(rec))
-            os.replace(tmp, f)
+        tmp = f.with_suffix(f".tmp{os.getpid()}")  # DDP ranks may write the same entry: each its own tmp
+        tmp.write_text(json.dumps(recs[i]))
+        os.replace(tmp, f)
+    out, sizes = [], []
+    for rec in recs:
         try:
             out.append(render_mask(rec["boxes"], size, rec["image_size"]))
             sizes.append(box_sizes(rec["boxes"], rec["image_size"]))
@@ -86,11 +94,11 @@ def dataset_masks(ds: Dataset, policy, detector: str) -> list[np.ndarray | None]
     return dataset_groundings(ds, policy, detector)[0]
 
 
-def dataset_groundings(ds: Dataset, policy, detector: str) -> tuple[list[np.ndarray | None], list[np.ndarray]]:
+def dataset_groundings(ds: Dataset, policy, detector: str, progress: bool = True) -> tuple[list[np.ndarray | None], list[np.ndarray]]:
     """:func:`dataset_masks` and the box sizes that go with them (zeros where there is no detection)."""
     size = policy.config.image_size
     if policy.uses_mask and detector != NO_MASK:
-        return episode_groundings(ds, detector, size)
+        return episode_groundings(ds, detector, size, progress)
     return [np.zeros((size, size), np.float32)] * len(ds), [np.zeros((len(VALUES), 2), np.float32)] * len(ds)
 
 

@@ -256,3 +256,18 @@ def test_caches_follow_the_episode_files_they_were_made_from(data, tmp_path):
     masks2 = episode_masks(ds2, "oracle", 128)
     assert np.array_equal(masks2[2], masks[0]) and np.array_equal(masks2[0], masks[2])
     assert json.loads((root / "detections" / "oracle-1" / "000002.json").read_text())["episode"] == ds2.episode(2).fingerprint
+
+
+def test_the_mask_progress_bar_counts_only_the_episodes_the_detector_runs_on(data, tmp_path, capsys):
+    from openmoo.windows import episode_masks
+
+    root = _copy(data, tmp_path)
+    ds = Dataset(root)
+    first = episode_masks(ds, "oracle", 128)
+    assert f"0/{len(ds)}" in capsys.readouterr().err  # a fresh dataset: every episode is detected
+    (root / "detections" / "oracle-1" / "000001.json").unlink()
+    again = episode_masks(ds, "oracle", 128)
+    assert "0/1" in capsys.readouterr().err  # only the one whose record is gone
+    assert all((a is None and b is None) or np.array_equal(a, b) for a, b in zip(first, again))
+    episode_masks(ds, "oracle", 128)
+    assert "masks" not in capsys.readouterr().err  # all cached: no bar
