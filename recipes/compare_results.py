@@ -7,6 +7,12 @@ episodes are matched by (skill, split, variant, seed), so the comparison is pair
 met the same scenes. Prints, per skill and for the mean over skills and splits, each evaluation's
 success rate, and for each against the first the difference with a 95 % interval from a paired
 bootstrap over episodes (2,000 resamples), and the episodes only one of the two succeeded in.
+
+    python recipes/compare_results.py results/moo-shipped/moo results/moo-tall3/moo-tall3 --by-height
+
+``--by-height`` adds the grasps of an object as it stands (pick, move-near, place-into) split by
+whether that object is tall (its catalog shape >= 10 cm high, as ``moo train --tall-weight`` counts
+it): episodes, and successes of each evaluation, per split.
 """
 
 from __future__ import annotations
@@ -19,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 
-def load(folder: Path) -> dict[tuple, bool]:
+def load(folder: Path) -> dict[tuple, tuple[bool, str | None]]:
     path = folder / "episodes.jsonl"
     if not path.exists():
         sys.exit(f"{path}: not found; give the per-policy folder of a `moo eval --out` (the one holding episodes.jsonl)")
@@ -27,7 +33,7 @@ def load(folder: Path) -> dict[tuple, bool]:
     for n, line in enumerate(path.read_text().splitlines(), 1):
         try:
             e = json.loads(line)
-            out[(e["skill"], e["split"], e.get("variant", "default"), int(e["seed"]))] = bool(e["success"])
+            out[(e["skill"], e["split"], e.get("variant", "default"), int(e["seed"]))] = (bool(e["success"]), e.get("target"))
         except (ValueError, KeyError) as err:
             sys.exit(f"{path}:{n}: not an episode record ({err})")
     return out
@@ -51,6 +57,7 @@ def bootstrap(diff: np.ndarray, groups: np.ndarray, rng: np.random.Generator, n:
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("folders", nargs="+", type=Path, help="`moo eval` per-policy folders; the first is the baseline")
+    ap.add_argument("--by-height", action="store_true", help="also split the grasp skills' episodes by tall / other first object")
     args = ap.parse_args()
     if len(args.folders) < 2:
         ap.error("give two or more evaluation folders")
@@ -59,7 +66,7 @@ def main() -> int:
     if not keys:
         sys.exit("the evaluations share no episodes (skill, split, variant, seed); evaluate with the same --episodes and --seed")
     skills = list(dict.fromkeys(k[0] for k in keys))
-    succ = np.array([[r[k] for k in keys] for r in runs], float)
+    succ = np.array([[r[k][0] for k in keys] for r in runs], float)
     rng = np.random.default_rng(0)
     names = [str(f) for f in args.folders]
     print(f"{len(keys)} episodes in common; difference against {names[0]} (paired bootstrap 95 % interval); "
@@ -77,7 +84,30 @@ def main() -> int:
             cells.append(f"{100 * rate:.0f} % ({100 * (rate - base):+.0f}, {100 * lo:+.0f} to {100 * hi:+.0f}; "
                          f"+{int((d > 0).sum())}/-{int((d < 0).sum())})")
         print(f"| {skill or '**mean**'} | " + " | ".join(cells) + " |")
+    if args.by_height:
+        by_height(keys, runs, succ, names)
     return 0
+
+
+def by_height(keys: list[tuple], runs: list[dict], succ: np.ndarray, names: list[str]) -> None:
+    from openmoo.data.dataset import TALL_GRASPS, tall_objects
+
+    tall = tall_objects()
+    target = [runs[0][k][1] for k in keys]
+    if any(t is None for t, k in zip(target, keys) if k[0] in TALL_GRASPS):
+        sys.exit(f"{names[0]}: the episode records carry no target object; evaluate again with this openmoo")
+    splits = list(dict.fromkeys(k[1] for k in keys))
+    print("\ngrasps of an object as it stands (" + ", ".join(TALL_GRASPS) + "), by the first object's height; "
+          "successes / episodes\n")
+    print("| first object | split | " + " | ".join(names) + " |")
+    print("|---|---|" + "---|" * len(names))
+    for band, want in (("tall (>= 10 cm)", True), ("other", False)):
+        for split in [*splits, None]:
+            sel = np.array([k[0] in TALL_GRASPS and (split is None or k[1] == split) and tall(t) == want
+                            for k, t in zip(keys, target)])
+            n = int(sel.sum())
+            cells = [f"{int(s[sel].sum())} / {n} ({100 * s[sel].mean():.0f} %)" if n else "-" for s in succ]
+            print(f"| {band} | {split or 'all'} | " + " | ".join(cells) + " |")
 
 
 if __name__ == "__main__":

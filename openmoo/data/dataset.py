@@ -219,19 +219,24 @@ def tall_targets(ds: Dataset) -> np.ndarray:
     whose first instruction object's catalog shape is at least ``TALL_M`` high in its own frame:
     soda cans, bottles, cereal boxes), for ``moo train --tall-weight``. Objects the default
     catalog does not hold (a user's) count as not tall."""
+    tall = tall_objects()
+    return np.array([meta["skill"] in TALL_GRASPS and tall(meta["targets"][0]) for meta in ds.metas], bool)
+
+
+def tall_objects():
+    """A function: catalog object id -> whether its shape stands at least ``TALL_M`` high in its own
+    frame (False for an id the default catalog does not hold); heights are looked up once each."""
     from openmoo.catalog import CatalogError, load_catalog
 
     cat, heights = load_catalog(), {}
-    out = np.zeros(len(ds), bool)
-    for i, meta in enumerate(ds.metas):
-        target = meta["targets"][0]
-        if meta["skill"] not in TALL_GRASPS:
-            continue
-        if target not in heights:
+
+    def tall(obj_id: str) -> bool:
+        if obj_id not in heights:
             try:
-                shape = cat.get(target).shape
-                heights[target] = float(shape.hi[2] - shape.lo[2])
+                shape = cat.get(obj_id).shape
+                heights[obj_id] = float(shape.hi[2] - shape.lo[2])
             except CatalogError:
-                heights[target] = 0.0
-        out[i] = heights[target] >= TALL_M
-    return out
+                heights[obj_id] = 0.0
+        return heights[obj_id] >= TALL_M
+
+    return tall

@@ -1,0 +1,34 @@
+"""The analysis recipes read `moo eval` records as documented."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+from openmoo.data.dataset import tall_objects
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _records(folder: Path, outcomes: dict[tuple, tuple[bool, str]]) -> Path:
+    folder.mkdir(parents=True)
+    lines = [json.dumps({"skill": s, "split": sp, "variant": "default", "seed": seed, "target": t, "success": ok})
+             for (s, sp, seed), (ok, t) in outcomes.items()]
+    (folder / "episodes.jsonl").write_text("\n".join(lines) + "\n")
+    return folder
+
+
+def test_compare_results_splits_grasps_by_the_first_objects_height(tmp_path):
+    tall = tall_objects()
+    assert tall("green_water_bottle") and not tall("green_apple")  # a bottle stands 10 cm or more, an apple does not
+    base = {("pick", "seen", 0): (False, "green_water_bottle"), ("pick", "seen", 1): (True, "green_apple"),
+            ("knock_over", "seen", 0): (True, "green_water_bottle"),  # knock-over is not a grasp: never counted
+            ("move_near", "seen", 0): (False, "green_water_bottle")}
+    other = dict(base)
+    other[("pick", "seen", 0)] = (True, "green_water_bottle")
+    a, b = _records(tmp_path / "a", base), _records(tmp_path / "b", other)
+    out = subprocess.run([sys.executable, str(ROOT / "recipes" / "compare_results.py"), str(a), str(b), "--by-height"],
+                         capture_output=True, text=True, check=True).stdout
+    rows = {tuple(c.strip() for c in line.strip("|").split("|")[:2]): line for line in out.splitlines() if line.startswith("| tall") or line.startswith("| other")}
+    assert "0 / 2 (0 %)" in rows[("tall (>= 10 cm)", "seen")] and "1 / 2 (50 %)" in rows[("tall (>= 10 cm)", "seen")]
+    assert rows[("other", "seen")].count("1 / 1 (100 %)") == 2
