@@ -240,7 +240,7 @@ class TrainingError(RuntimeError):
 STATE = "train_state.pt"
 # the flags that define the model; on --resume they must agree with the checkpoint (or be left out)
 MODEL_FLAGS = {"policy": "moo", "preset": "moo-cpu", "history": 6, "gripper_token": False, "chunk": 1, "proprio_bands": 0,
-               "gripper_crop": 0, "aux_goal": 0.0, "box_tokens": False}
+               "gripper_crop": 0, "aux_goal": 0.0, "box_tokens": False, "lift_tokens": False}
 
 
 def _start(args, out: Path, device: str):
@@ -263,7 +263,8 @@ def _start(args, out: Path, device: str):
                 setattr(args, flag, default)
         policy = make_policy(preset(args.preset, args.policy, history=args.history, gripper_token=args.gripper_token,
                                     chunk=args.chunk, proprio_bands=args.proprio_bands,
-                                    gripper_crop=args.gripper_crop, aux_goal=args.aux_goal, box_tokens=args.box_tokens)).to(device)
+                                    gripper_crop=args.gripper_crop, aux_goal=args.aux_goal, box_tokens=args.box_tokens,
+                                    lift_tokens=args.lift_tokens)).to(device)
         return policy, 0, None
     finish(out)  # a save killed after it committed is completed, one killed before is discarded
     policy = load_policy(out, device).train()
@@ -308,8 +309,11 @@ def _check_flags(args, policy, out: Path) -> None:
         wrong.append(f"--aux-goal {given['aux_goal']} (the run has {cfg.aux_goal})")
     if given.get("box_tokens") and not cfg.box_tokens:
         wrong.append("--box-tokens (the run has none)")
+    if given.get("lift_tokens") and not cfg.lift_tokens:
+        wrong.append("--lift-tokens (the run has none)")
     arch = {"history": cfg.history, "gripper_token": cfg.gripper_token, "chunk": cfg.chunk, "proprio_bands": cfg.proprio_bands,
-            "gripper_crop": cfg.gripper_crop, "aux_goal": cfg.aux_goal, "box_tokens": cfg.box_tokens}  # the config's model flags
+            "gripper_crop": cfg.gripper_crop, "aux_goal": cfg.aux_goal, "box_tokens": cfg.box_tokens,
+            "lift_tokens": cfg.lift_tokens}  # the config's model flags
     if "preset" in given and preset(given["preset"], cfg.kind, **arch).to_dict() != cfg.to_dict():
         wrong.append(f"--preset {given['preset']} (the run's architecture differs from it)")
     trained_with = policy.meta.get("detector")
@@ -375,6 +379,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--box-tokens", action="store_true", default=None,
                    help="MOO: each mask dot's token also reads the width and height of the detector's box it came from "
                         "(PolicyConfig.box_tokens)")
+    p.add_argument("--lift-tokens", action="store_true", default=None,
+                   help="MOO: each mask dot's token also reads where its object stands, its box lifted through the fixed "
+                        "camera onto the table (centre and top height, metres), and the gripper token reads them relative "
+                        "to the TCP (PolicyConfig.lift_tokens)")
     p.add_argument("--detector", default="miniowl",
                    help="masks from this detector on each first frame: a backend of `moo detect`, oracle (ground truth), "
                         "none (all-zero masks, the no-grounding control), or a miniowl weights folder")

@@ -60,6 +60,22 @@ def test_policy_agent_gives_a_box_token_policy_the_sizes_of_the_boxes_it_detecte
     assert float(policy._episode["prep"]["box"].abs().sum()) == 0.0
 
 
+def test_policy_agent_gives_a_lift_token_policy_where_its_detected_objects_stand():
+    import torch
+
+    from openmoo.mask import box_sizes
+    from openmoo.policy.base import lift_objects
+
+    policy = make_policy(preset("moo-tiny", "moo", history=2, lift_tokens=True, gripper_token=True)).eval()
+    env = TabletopEnv(skill="move_near", segmentation=False)
+    r = run_episode(env, PolicyAgent(policy, detector="oracle"), seed=2)
+    assert r.steps > 0 and not r.not_found
+    prep = policy._episode["prep"]
+    want = lift_objects(prep["dots"], torch.from_numpy(box_sizes(r.grounding.boxes, env.image_size))[None], env.image_size)
+    torch.testing.assert_close(prep["lift"], want)
+    assert (prep["lift"][0, :, 3] > 0).all()  # both objects stand above the table
+
+
 def test_no_mask_control_gives_a_zero_mask():
     policy = tiny_policy()
     agent = PolicyAgent(policy, detector="none")

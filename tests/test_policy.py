@@ -420,6 +420,82 @@ def test_box_tokens_read_the_box_sizes_cached_and_in_training():
         tiny("moo", box_tokens=True, mask_tokens=False)
 
 
+def _projected_box(centre_xy, radius, height, size=128):
+    """The 2D box (pixels) of an upright cylinder standing on the table, through the fixed camera."""
+    from openmoo.camera import project
+
+    a = np.linspace(0, 2 * np.pi, 64, endpoint=False)
+    ring = np.stack([centre_xy[0] + radius * np.cos(a), centre_xy[1] + radius * np.sin(a)], 1)
+    pts = np.concatenate([np.c_[ring, np.zeros(64)], np.c_[ring, np.full(64, height)]])
+    uv = project(pts, size)
+    return (*uv.min(0), *uv.max(0))
+
+
+def test_lift_objects_puts_short_and_tall_objects_where_they_stand():
+    """A box lifted through the camera lands near the object's centre and top whatever its height
+    (the same pixel is a different place for an apple and a bottle); a click stands on the table at
+    its pixel; an absent dot gives zeros."""
+    from openmoo.camera import project
+    from openmoo.mask import Click, box_sizes, render_mask
+    from openmoo.policy.base import dot_positions, lift_objects
+
+    # (centre, radius, height, how close the centre must land): a fruit, a mug, soda cans, a 22 cm thermos
+    cases = [((0.0, 0.0), 0.03, 0.04, 0.01), ((0.05, 0.02), 0.035, 0.07, 0.01), ((-0.12, 0.10), 0.033, 0.12, 0.01),
+             ((0.15, 0.15), 0.033, 0.12, 0.01), ((0.10, -0.10), 0.04, 0.22, 0.03)]
+    for xy, radius, height, tol in cases:
+        box = _projected_box(xy, radius, height)
+        mask = torch.from_numpy(render_mask([box], 128, 128))[None]
+        got = lift_objects(dot_positions(mask), torch.from_numpy(box_sizes([box], 128))[None], 128)[0].numpy()
+        assert np.linalg.norm(got[0, :2] - xy) < tol, (xy, height, got[0])
+        assert abs(got[0, 3] - height) < 0.025 and got[0, 2] == pytest.approx(got[0, 3] / 2)
+        np.testing.assert_array_equal(got[1], 0)  # no second object
+    click = Click(70.5, 90.5)
+    mask = torch.from_numpy(render_mask([click.box], 128, 128))[None]
+    got = lift_objects(dot_positions(mask), torch.from_numpy(box_sizes([click.box], 128))[None], 128)[0, 0].numpy()
+    assert got[3] == 0 and np.abs(project(np.array([[got[0], got[1], 0.0]]), 128)[0] - (70.5, 90.5)).max() < 0.01
+
+
+def test_lift_tokens_read_where_the_objects_stand_cached_and_in_training():
+    """MOO with lift_tokens reads its boxes (their sizes with the dots), in the dot tokens and, with
+    the gripper token, relative to the TCP; cached and uncached steps agree; another box is another
+    action; the MOO-only and mask_tokens rules hold as for box_tokens."""
+    from openmoo.mask import box_sizes
+
+    cfg = tiny("moo", lift_tokens=True, gripper_token=True)
+    p = make_policy(cfg).eval()
+    assert p.reads_boxes and p.config.lift_tokens and not p.config.box_tokens
+    plain = make_policy(tiny("moo", gripper_token=True))
+    assert p.mask_proj.in_features == plain.mask_proj.in_features + 4
+    assert p.gripper_proj.in_features == plain.gripper_proj.in_features + 8
+    for kind in ("rt1", "vima_like"):
+        with pytest.raises(ValueError, match="MOO only"):
+            make_policy(tiny(kind, lift_tokens=True))
+    with pytest.raises(ValueError, match="needs mask_tokens"):
+        tiny("moo", lift_tokens=True, mask_tokens=False)
+    m = _mask(cfg, 10, 20)
+    with pytest.raises(ValueError, match="box_size"):
+        p.reset("pick red soda can", m, lang=LANG)
+    short, tall = box_sizes([(16, 6, 24, 14)], cfg.image_size), box_sizes([(16, 0, 24, 28)], cfg.image_size)
+    obs = _episode(cfg, 4)
+    logits = []
+    with torch.no_grad():
+        for size in (short, tall):
+            p.reset("pick red soda can", m, lang=LANG, box_size=size)
+            assert p._episode["prep"]["box"] is None and p._episode["prep"]["lift"].shape == (1, 2, 4)
+            for k, o in enumerate(obs):
+                a, _ = p.act(o)
+                b, _ = p.act_uncached(obs[: k + 1])
+                np.testing.assert_array_equal(a, b)
+            p.reset("pick red soda can", m, lang=LANG, box_size=size)
+            logits.append(p.step_logits(obs[0])[0])
+    assert not torch.equal(logits[0], logits[1])
+    b = batch(cfg)
+    with pytest.raises(ValueError, match="box_size"):
+        p(b)
+    b["box_size"] = torch.from_numpy(np.stack([short, tall]))
+    assert p(b)["loss"] > 0
+
+
 def test_box_sizes_of_boxes_clicks_and_missing_objects():
     from openmoo.mask import Click, box_sizes
 

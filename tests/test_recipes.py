@@ -32,3 +32,18 @@ def test_compare_results_splits_grasps_by_the_first_objects_height(tmp_path):
     rows = {tuple(c.strip() for c in line.strip("|").split("|")[:2]): line for line in out.splitlines() if line.startswith("| tall") or line.startswith("| other")}
     assert "0 / 2 (0 %)" in rows[("tall (>= 10 cm)", "seen")] and "1 / 2 (50 %)" in rows[("tall (>= 10 cm)", "seen")]
     assert rows[("other", "seen")].count("1 / 1 (100 %)") == 2
+
+
+def test_lift_check_measures_the_lifted_boxes_against_the_experts_grasps(tmp_path):
+    from openmoo.data.collect import collect, make_plan
+
+    root = tmp_path / "d"
+    collect(root, make_plan(["pick"], "core", None, seed=2), 2, progress=False)
+    out = subprocess.run([sys.executable, str(ROOT / "recipes" / "lift_check.py"), "--val-data", str(root), "--detector", "oracle"],
+                         capture_output=True, text=True, check=True).stdout
+    header = out.splitlines()[0]
+    n = int(header.split(": ")[1].split(" grasps")[0])
+    assert n == 2  # every pick closes the jaw once, on an object the oracle finds
+    lift = next(line for line in out.splitlines() if line.startswith("| lift"))
+    ray = next(line for line in out.splitlines() if line.startswith("| dot ray at 3 cm"))
+    assert lift.count(" cm |") == 6 and ray.count(" cm |") == 3  # the row names its height, then two distances

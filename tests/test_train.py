@@ -26,8 +26,9 @@ def _train_cmd(data, out, *extra):
 @pytest.mark.parametrize("kind", ["moo", "rt1", "vima_like"])
 def test_train_writes_checkpoint_metrics_and_resumes(data, tmp_path, kind):
     out = tmp_path / kind
-    # MOO also with action chunking, Fourier proprio, the gripper crop, the auxiliary goal and the box sizes
-    chunk = ["--chunk", "2", "--proprio-bands", "2", "--gripper-crop", "16", "--aux-goal", "0.1", "--box-tokens"] if kind == "moo" else []
+    # MOO also with action chunking, Fourier proprio, the gripper crop, the auxiliary goal, the box sizes and lifts
+    chunk = ["--chunk", "2", "--proprio-bands", "2", "--gripper-crop", "16", "--aux-goal", "0.1", "--box-tokens",
+             "--lift-tokens"] if kind == "moo" else []
     chunk += ["--val-data", str(data), "--val-every", "2"] if kind != "rt1" else []  # teacher-forced validation at steps 2 and 4
     subprocess.run(_train_cmd(data, out, "--policy", kind, "--augment", "--detector", "oracle", *chunk), check=True, capture_output=True)
     meta = json.loads((out / "config.json").read_text())
@@ -38,7 +39,7 @@ def test_train_writes_checkpoint_metrics_and_resumes(data, tmp_path, kind):
     assert p.config.history == 2 and p.config.chunk == (2 if kind == "moo" else 1)
     assert p.config.proprio_bands == (2 if kind == "moo" else 0) and p.config.gripper_crop == (16 if kind == "moo" else 0)
     assert p.config.aux_goal == (0.1 if kind == "moo" else 0) and (p.goal_head is not None) == (kind == "moo")
-    assert p.config.box_tokens == p.reads_boxes == (kind == "moo")
+    assert p.config.box_tokens == p.config.lift_tokens == p.reads_boxes == (kind == "moo")
     assert all(float(r["goal_loss"]) > 0 for r in rows) if kind == "moo" else "goal_loss" not in rows[0]
     if kind != "rt1":  # every validation metric, over all steps and per skill, and the goal error where there is a goal head
         for r in rows:
@@ -73,6 +74,8 @@ def test_box_tokens_are_refused_for_policies_without_dot_tokens_and_on_a_resume_
     subprocess.run(_train_cmd(data, out, "--detector", "oracle", "--steps", "2"), check=True, capture_output=True)
     r = subprocess.run(_train_cmd(data, out, "--detector", "oracle", "--resume", "--box-tokens"), capture_output=True, text=True)
     assert r.returncode != 0 and "--box-tokens (the run has none)" in r.stderr
+    r = subprocess.run(_train_cmd(data, out, "--detector", "oracle", "--resume", "--lift-tokens"), capture_output=True, text=True)
+    assert r.returncode != 0 and "--lift-tokens (the run has none)" in r.stderr
 
 
 def test_tall_weight_draws_episodes_of_tall_objects_more_often(data, tmp_path):

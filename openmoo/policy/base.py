@@ -72,6 +72,12 @@ class PolicyConfig:
     # says where an object is centred in the image, not how tall it is, and a tall object's centre
     # is far above the table (needs mask_tokens; the boxes come from the same detection as the dots)
     box_tokens: bool = False
+    # MOO: each dot's token also reads where its object stands, lifted from the detector's box
+    # through the fixed camera onto the table (lift_objects: the object's centre and the height of
+    # its top, metres); with gripper_token the gripper's token also reads them relative to the TCP.
+    # The same pixel is a different grasp for an apple and a bottle: this says which, in the frame
+    # of the proprioception (needs mask_tokens; the boxes come from the same detection as the dots)
+    lift_tokens: bool = False
     prompt_tokens: int = 4  # VIMA-like: tokens the mask prompt is pooled into
     # action chunking (ACT, Diffusion Policy): each step predicts its own action and the next
     # chunk - 1; at run time the predictions made for the current step by the last ``chunk`` steps
@@ -104,6 +110,8 @@ class PolicyConfig:
             raise ValueError(f"gripper_crop must be 0 or a multiple of 8 from 8 to image_size, got {self.gripper_crop}")
         if self.box_tokens and not self.mask_tokens:
             raise ValueError("box_tokens adds the box sizes to the mask's dot tokens: it needs mask_tokens")
+        if self.lift_tokens and not self.mask_tokens:
+            raise ValueError("lift_tokens adds where each dot's object stands to the mask's dot tokens: it needs mask_tokens")
         if self.transformer.width % self.transformer.heads:
             raise ValueError("transformer width must be divisible by heads")
 
@@ -193,14 +201,66 @@ def gripper_xy(proprio: torch.Tensor, image_size: int) -> torch.Tensor:
     return xy.clamp(-1.5, 1.5)
 
 
+LIFT_SCALE = 10.0  # lifted positions enter the tokens in decimetres (a table is about 6 dm across)
+# where the top edge of an object's box is seen, as a share of its depth behind its front: with 0.75
+# the lifted centre is 0.6 cm (tall objects) and 0.8 cm (the others) from the scripted expert's grasp
+# point, median, on the held-out demonstrations' ground-truth boxes (recipes/lift_check.py); 0.5 gives
+# 0.7 / 0.8 cm, 1.0 gives 1.3 / 1.3 cm
+LIFT_TOP_DEPTH = 0.75
+
+
+def lift_objects(dots: torch.Tensor, box_size: torch.Tensor, image_size: int) -> torch.Tensor:
+    """Where each mask dot's object stands, from its box through the fixed camera, the table top at z = 0.
+
+    dots (N, 2, 3) (:func:`dot_positions`), box_size (N, 2, 2) (:func:`openmoo.mask.box_sizes`) ->
+    (N, 2, 4): per mask value the object's centre x, y, z and the height of its top, in metres
+    (zeros for an absent dot). The box's bottom edge meets the table at the object's front; the
+    object is taken to be as deep as the box is wide and its top to be seen LIFT_TOP_DEPTH of that
+    depth behind the front (a rounded top's silhouette is not at the very back), where the top edge's
+    ray stands above it; its centre is on the box centre's ray at half that height. A tall object's
+    box centre is far above the table, so its pixel means a grasp further away and higher up than
+    an apple's at the same pixel; this puts both in the frame of the proprioception. A zero-size
+    box (a click) stands on the table at its pixel."""
+    from openmoo.camera import projection
+
+    rot, pos, f = projection(image_size)
+    rot = torch.as_tensor(rot, dtype=torch.float32, device=dots.device)
+    cam = torch.as_tensor(pos, dtype=torch.float32, device=dots.device)
+    s = float(image_size)
+    d, b = dots.float(), box_size.float()
+    u = (d[..., 0] + 1) / 2 * (s - 1) + 0.5  # continuous pixel coordinates (pixel k spans [k, k + 1])
+    v = (d[..., 1] + 1) / 2 * (s - 1) + 0.5
+    w, h = b[..., 0] * s / 2, b[..., 1] * s / 2
+
+    def ray(uu, vv):  # world direction of a pixel, scaled so that one unit is one unit of camera depth
+        cam_dir = torch.stack([(uu - s / 2) / f, -(vv - s / 2) / f, torch.ones_like(uu)], -1)
+        return cam_dir @ rot
+
+    down = ray(u, v + h / 2)
+    t = -cam[2] / down[..., 2].clamp(max=-1e-3)  # the bottom edge's ray meets the table (it points down here)
+    front = cam + t[..., None] * down
+    ahead = F.normalize((front - cam)[..., :2], dim=-1)
+    back = front[..., :2] + LIFT_TOP_DEPTH * (w * t / f)[..., None] * ahead
+    up = ray(u, v - h / 2)
+    along = ((back - cam[:2]) * up[..., :2]).sum(-1) / (up[..., :2] ** 2).sum(-1).clamp(min=1e-6)
+    top = (cam[2] + along * up[..., 2]).clamp(0.0, 0.6)
+    centre_ray = ray(u, v)
+    tc = (top / 2 - cam[2]) / centre_ray[..., 2].clamp(max=-1e-3)
+    centre = cam + tc[..., None] * centre_ray
+    out = torch.cat([centre[..., :2], (top / 2)[..., None], top[..., None]], -1)
+    return (out * d[..., 2:3]).to(dots.dtype)
+
+
 def gripper_readout(proprio: torch.Tensor, mask: torch.Tensor | None, feats: torch.Tensor, image_size: int,
-                    dots: torch.Tensor | None = None) -> torch.Tensor:
+                    dots: torch.Tensor | None = None, lift: torch.Tensor | None = None) -> torch.Tensor:
     """Where the gripper is in the image, and where the mask's dots are from it.
 
     proprio (N, 8) (TCP position first), mask (N, H, W) or None, feats (N, C, h, w) ->
     (N, C + 2 + 3 * 2): features sampled at the gripper's pixel, its x, y in [-1, 1] (the mask
-    readout's coordinates), and per dot its offset (dx, dy) from the gripper and its presence.
-    ``dots``: the mask's :func:`dot_positions`, when already computed."""
+    readout's coordinates), and per dot its offset (dx, dy) from the gripper and its presence; with
+    ``lift`` (N, 2, 4) (:func:`lift_objects`) also, per dot, its object's centre and top height
+    relative to the TCP (+ 4 * 2 columns, decimetres). ``dots``: the mask's :func:`dot_positions`,
+    when already computed."""
     xy = gripper_xy(proprio, image_size)
     at = F.grid_sample(feats, xy.to(feats.dtype)[:, None, None], align_corners=True)[:, :, 0, 0]  # (N, C)
     parts = [at, xy.to(feats.dtype)]
@@ -209,6 +269,11 @@ def gripper_readout(proprio: torch.Tensor, mask: torch.Tensor | None, feats: tor
     for k in range(len(MASK_VALUES)):
         present = dots[:, k, 2:3].to(feats.dtype)
         parts += [(dots[:, k, :2].to(feats.dtype) - parts[1]) * present, present]
+    if lift is not None:
+        tcp = torch.cat([proprio[:, :3], proprio[:, 2:3]], 1)  # centre x, y, z against the TCP; the top against its height
+        for k in range(len(MASK_VALUES)):
+            present = dots[:, k, 2:3].to(feats.dtype)
+            parts.append(((lift[:, k] - tcp) * LIFT_SCALE).to(feats.dtype) * present)
     return torch.cat(parts, 1)
 
 
@@ -242,9 +307,14 @@ class TokenPolicy(nn.Module):
         self.frame_mask_tokens = c.mask_tokens and self.uses_mask and self.mask_in_image
         if c.box_tokens and not self.frame_mask_tokens:
             raise ValueError(f"box_tokens adds the box sizes to the mask's dot tokens, which a {c.kind} policy does not have (MOO only)")
-        self.mask_proj = nn.Linear(feat_ch + 3 + (2 if c.box_tokens else 0), d) if self.frame_mask_tokens else None
+        if c.lift_tokens and not self.frame_mask_tokens:
+            raise ValueError(f"lift_tokens adds where each dot's object stands to the mask's dot tokens, which a {c.kind} policy "
+                             "does not have (MOO only)")
+        self.mask_proj = (nn.Linear(feat_ch + 3 + (2 if c.box_tokens else 0) + (4 if c.lift_tokens else 0), d)
+                          if self.frame_mask_tokens else None)
         self.proprio = nn.Linear(8 + 8 * c.proprio_bands, d) if c.use_proprio else None
-        self.gripper_proj = nn.Linear(feat_ch + 2 + 3 * len(MASK_VALUES), d) if c.gripper_token else None
+        lift_cols = 4 * len(MASK_VALUES) if c.lift_tokens else 0
+        self.gripper_proj = nn.Linear(feat_ch + 2 + 3 * len(MASK_VALUES) + lift_cols, d) if c.gripper_token else None
         self.crop_encoder = CropEncoder(in_ch - 2, c.gripper_crop, d) if c.gripper_crop else None  # RGB (+ mask), no coords
         self.frame_tokens = (c.tokens + (len(MASK_VALUES) if self.frame_mask_tokens else 0) + (1 if c.use_proprio else 0)
                              + (1 if c.gripper_token else 0) + (1 if c.gripper_crop else 0))
@@ -261,8 +331,8 @@ class TokenPolicy(nn.Module):
     # ---------------------------------------------------------------- what the policy is told
     @property
     def reads_boxes(self) -> bool:
-        """Whether this policy reads its objects' box sizes beside the mask (``box_tokens``)."""
-        return self.frame_mask_tokens and self.config.box_tokens
+        """Whether this policy reads its objects' box sizes beside the mask (``box_tokens``, ``lift_tokens``)."""
+        return self.frame_mask_tokens and (self.config.box_tokens or self.config.lift_tokens)
 
     def language_text(self, instruction: Instruction) -> str:
         raise NotImplementedError
@@ -275,17 +345,21 @@ class TokenPolicy(nn.Module):
     def mask_inputs(self, mask: torch.Tensor | None, box_size: torch.Tensor | None = None) -> dict | None:
         """Everything the encoder reads from a mask alone, (N, H, W) -> the mask, its dilated
         full-resolution channel, that channel at the encoder's resolution, its dots' positions and
-        (filled on first use, per feature-map size) their cells; with ``box_tokens`` also the boxes'
-        sizes (N, 2, 2). An episode's mask does not change, so acting computes this once per
+        (filled on first use, per feature-map size) their cells; with ``box_tokens`` or ``lift_tokens``
+        also the boxes' sizes (N, 2, 2), and with ``lift_tokens`` where the objects stand
+        (:func:`lift_objects`, (N, 2, 4)). An episode's mask does not change, so acting computes this once per
         episode; training, once per batch."""
         if mask is None:
             return None
         if self.reads_boxes and box_size is None:
-            raise ValueError("this policy reads its objects' box sizes (box_tokens) beside the mask: give box_size, "
+            raise ValueError("this policy reads its objects' box sizes (box_tokens, lift_tokens) beside the mask: give box_size, "
                              "openmoo.mask.box_sizes of the boxes the mask's dots came from ((2, 2) to reset(), "
                              "(N, 2, 2) per frame to encode(), batch['box_size'] (B, 2, 2) in training)")
-        prep = {"mask": mask, "dots": dot_positions(mask), "cells": {}, "full": None, "channel": None,
-                "box": box_size.to(mask.dtype) if self.reads_boxes else None}
+        dots = dot_positions(mask)
+        box = box_size.to(mask.dtype) if self.reads_boxes else None
+        prep = {"mask": mask, "dots": dots, "cells": {}, "full": None, "channel": None,
+                "box": box if self.config.box_tokens else None,
+                "lift": lift_objects(dots, box, self.config.image_size) if self.reads_boxes and self.config.lift_tokens else None}
         if self.uses_mask and self.mask_in_image:
             full = self.dilate(mask)[:, None]
             k = self.config.downsample
@@ -335,12 +409,17 @@ class TokenPolicy(nn.Module):
             readout = mask_readout(prep["mask"], feats, prep["dots"], cells)
             if prep["box"] is not None:
                 readout = torch.cat([readout, prep["box"].to(readout.dtype).expand(n, -1, -1)], 2)
+            if prep["lift"] is not None:
+                readout = torch.cat([readout, (prep["lift"] * LIFT_SCALE).to(readout.dtype).expand(n, -1, -1)], 2)
             tok = torch.cat([tok, self.mask_proj(readout)], 1)
         if self.proprio is not None:
             tok = torch.cat([tok, self.proprio(proprio_features(proprio, self.config.proprio_bands))[:, None]], 1)
         if self.gripper_proj is not None:
             dots = prep["dots"] if prep is not None else None
-            tok = torch.cat([tok, self.gripper_proj(gripper_readout(proprio, mask, feats, self.config.image_size, dots))[:, None]], 1)
+            lift = prep["lift"] if prep is not None and self.frame_mask_tokens else None
+            if lift is not None:
+                lift = lift.expand(n, -1, -1)
+            tok = torch.cat([tok, self.gripper_proj(gripper_readout(proprio, mask, feats, self.config.image_size, dots, lift))[:, None]], 1)
         if self.crop_encoder is not None:
             crop = crop_at(full, gripper_xy(proprio, self.config.image_size), self.config.gripper_crop)
             tok = torch.cat([tok, self.crop_encoder(crop)[:, None]], 1)
