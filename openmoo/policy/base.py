@@ -221,6 +221,11 @@ def lift_objects(dots: torch.Tensor, box_size: torch.Tensor, image_size: int) ->
     box centre is far above the table, so its pixel means a grasp further away and higher up than
     an apple's at the same pixel; this puts both in the frame of the proprioception. A zero-size
     box (a click) stands on the table at its pixel."""
+    with torch.autocast(dots.device.type, enabled=False):  # millimetres at 0.7 m: fp32 even under bf16 autocast
+        return _lift(dots, box_size, image_size)
+
+
+def _lift(dots: torch.Tensor, box_size: torch.Tensor, image_size: int) -> torch.Tensor:
     from openmoo.camera import projection
 
     rot, pos, f = projection(image_size)
