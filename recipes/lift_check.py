@@ -27,22 +27,20 @@ import torch
 
 from openmoo.camera import projection
 from openmoo.data.dataset import Dataset, tall_objects
-from openmoo.policy.base import dot_positions, lift_objects
+from openmoo.policy.base import dot_pixels, dot_positions, lift_objects, pixel_rays
 from openmoo.windows import episode_groundings
 
 GRASPED = ("pick", "move_near", "place_into")
 RAY_HEIGHTS = (0.03, 0.05)
 
 
-def dot_ray_at(dots: np.ndarray, z: float, image_size: int) -> np.ndarray:
-    """(N, 3) dot positions (x, y in [-1, 1] over pixel centres, present) -> (N, 2): where each dot's
-    pixel ray is ``z`` metres above the table."""
-    rot, cam, f = projection(image_size)
-    u = (dots[:, 0] + 1) / 2 * (image_size - 1) + 0.5
-    v = (dots[:, 1] + 1) / 2 * (image_size - 1) + 0.5
-    d = np.stack([(u - image_size / 2) / f, -(v - image_size / 2) / f, np.ones_like(u)], 1) @ rot
+def dot_ray_at(dots: torch.Tensor, z: float, image_size: int) -> np.ndarray:
+    """(N, 3) dot positions (:func:`dot_positions`) -> (N, 2): where each dot's pixel ray is ``z``
+    metres above the table."""
+    cam = torch.as_tensor(projection(image_size)[1], dtype=torch.float32)
+    d = pixel_rays(*dot_pixels(dots, image_size), image_size)
     t = (z - cam[2]) / d[:, 2]
-    return (cam[None] + t[:, None] * d)[:, :2]
+    return (cam + t[:, None] * d)[:, :2].numpy()
 
 
 def main() -> None:
@@ -79,7 +77,7 @@ def main() -> None:
     cells = [f"{np.median(v[sel]):.1f} cm" for v in (err, top, dz) for sel in (is_tall, ~is_tall)]
     print("| lift (`--lift-tokens`) | " + " | ".join(cells) + " |")
     for z in RAY_HEIGHTS:
-        e = np.linalg.norm(dot_ray_at(dots[:, 0].numpy(), z, size) - grasp[:, :2], axis=1) * 100
+        e = np.linalg.norm(dot_ray_at(dots[:, 0], z, size) - grasp[:, :2], axis=1) * 100
         print(f"| dot ray at {z * 100:.0f} cm | {np.median(e[is_tall]):.1f} cm | {np.median(e[~is_tall]):.1f} cm | - | - | - | - |")
 
 

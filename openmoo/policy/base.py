@@ -225,31 +225,43 @@ def lift_objects(dots: torch.Tensor, box_size: torch.Tensor, image_size: int) ->
         return _lift(dots, box_size, image_size)
 
 
+def dot_pixels(dots: torch.Tensor, image_size: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """(..., 2+) x, y in [-1, 1] over pixel centres (:func:`dot_positions`) -> u, v (...) in continuous
+    pixel coordinates (pixel k spans [k, k + 1], as :func:`openmoo.camera.project` gives them)."""
+    d = dots.float()
+    return (d[..., 0] + 1) / 2 * (image_size - 1) + 0.5, (d[..., 1] + 1) / 2 * (image_size - 1) + 0.5
+
+
+def pixel_rays(u: torch.Tensor, v: torch.Tensor, image_size: int) -> torch.Tensor:
+    """Continuous pixel coordinates (...) -> each pixel's world direction (..., 3) from the fixed camera
+    (``openmoo.camera.projection``), scaled so that one unit along it is one unit of camera depth:
+    ``camera position + depth * direction`` projects back onto the pixel (:func:`openmoo.camera.project`)."""
+    from openmoo.camera import projection
+
+    rot, _, f = projection(image_size)
+    s = float(image_size)
+    cam_dir = torch.stack([(u - s / 2) / f, -(v - s / 2) / f, torch.ones_like(u)], -1)
+    return cam_dir @ torch.as_tensor(rot, dtype=torch.float32, device=u.device)
+
+
 def _lift(dots: torch.Tensor, box_size: torch.Tensor, image_size: int) -> torch.Tensor:
     from openmoo.camera import projection
 
-    rot, pos, f = projection(image_size)
-    rot = torch.as_tensor(rot, dtype=torch.float32, device=dots.device)
+    _, pos, f = projection(image_size)
     cam = torch.as_tensor(pos, dtype=torch.float32, device=dots.device)
-    s = float(image_size)
     d, b = dots.float(), box_size.float()
-    u = (d[..., 0] + 1) / 2 * (s - 1) + 0.5  # continuous pixel coordinates (pixel k spans [k, k + 1])
-    v = (d[..., 1] + 1) / 2 * (s - 1) + 0.5
-    w, h = b[..., 0] * s / 2, b[..., 1] * s / 2
+    u, v = dot_pixels(d, image_size)
+    w, h = b[..., 0] * image_size / 2, b[..., 1] * image_size / 2
 
-    def ray(uu, vv):  # world direction of a pixel, scaled so that one unit is one unit of camera depth
-        cam_dir = torch.stack([(uu - s / 2) / f, -(vv - s / 2) / f, torch.ones_like(uu)], -1)
-        return cam_dir @ rot
-
-    down = ray(u, v + h / 2)
+    down = pixel_rays(u, v + h / 2, image_size)
     t = -cam[2] / down[..., 2].clamp(max=-1e-3)  # the bottom edge's ray meets the table (it points down here)
     front = cam + t[..., None] * down
     ahead = F.normalize((front - cam)[..., :2], dim=-1)
     back = front[..., :2] + LIFT_TOP_DEPTH * (w * t / f)[..., None] * ahead
-    up = ray(u, v - h / 2)
+    up = pixel_rays(u, v - h / 2, image_size)
     along = ((back - cam[:2]) * up[..., :2]).sum(-1) / (up[..., :2] ** 2).sum(-1).clamp(min=1e-6)
     top = (cam[2] + along * up[..., 2]).clamp(0.0, 0.6)
-    centre_ray = ray(u, v)
+    centre_ray = pixel_rays(u, v, image_size)
     tc = (top / 2 - cam[2]) / centre_ray[..., 2].clamp(max=-1e-3)
     centre = cam + tc[..., None] * centre_ray
     out = torch.cat([centre[..., :2], (top / 2)[..., None], top[..., None]], -1)
@@ -364,7 +376,7 @@ class TokenPolicy(nn.Module):
         box = box_size.to(mask.dtype) if self.reads_boxes else None
         prep = {"mask": mask, "dots": dots, "cells": {}, "full": None, "channel": None,
                 "box": box if self.config.box_tokens else None,
-                "lift": lift_objects(dots, box, self.config.image_size) if self.reads_boxes and self.config.lift_tokens else None}
+                "lift": lift_objects(dots, box, self.config.image_size) if self.config.lift_tokens else None}  # reads_boxes
         if self.uses_mask and self.mask_in_image:
             full = self.dilate(mask)[:, None]
             k = self.config.downsample
@@ -421,9 +433,7 @@ class TokenPolicy(nn.Module):
             tok = torch.cat([tok, self.proprio(proprio_features(proprio, self.config.proprio_bands))[:, None]], 1)
         if self.gripper_proj is not None:
             dots = prep["dots"] if prep is not None else None
-            lift = prep["lift"] if prep is not None and self.frame_mask_tokens else None
-            if lift is not None:
-                lift = lift.expand(n, -1, -1)
+            lift = prep["lift"].expand(n, -1, -1) if prep is not None and prep["lift"] is not None else None
             tok = torch.cat([tok, self.gripper_proj(gripper_readout(proprio, mask, feats, self.config.image_size, dots, lift))[:, None]], 1)
         if self.crop_encoder is not None:
             crop = crop_at(full, gripper_xy(proprio, self.config.image_size), self.config.gripper_crop)
