@@ -24,7 +24,7 @@ case "$name" in
   rt1)        kind=rt1;       detector=miniowl;    eval_detector=miniowl ;;  # RT-1 reads no mask; the detector is not used
   vima_like)  kind=vima_like; detector=${DETECTOR:-miniowl}; eval_detector=miniowl ;;
   moo-oracle) kind=moo;       detector=oracle;     eval_detector=oracle ;;
-  moo-nomask) kind=moo;       detector=none;       eval_detector=none ;;
+  moo-nomask) kind=moo;       detector=none;       eval_detector=none ;;  # no boxes either: the lift tokens read zeros
   *) echo "unknown recipe $name: moo, rt1, vima_like, moo-oracle or moo-nomask" >&2; exit 2 ;;
 esac
 
@@ -32,11 +32,14 @@ esac
 $MOO collect --out data/paper10k --mix paper --episodes 10000 --workers "$WORKERS" --seed 0 --noise 0.01
 $MOO collect --out data/val --mix paper --episodes 300 --workers "$WORKERS" --seed 1 --noise 0.01
 
-# 2. behaviour cloning, one frame of history and the gripper token, validation every 1000 steps
+# 2. behaviour cloning, one frame of history and the gripper token, validation every 1000 steps;
+#    MOO's dot tokens also read where each object stands (--lift-tokens: its box lifted onto the table)
 run=runs/$name
+lift=()
+[ "$kind" = moo ] && lift=(--lift-tokens)
 resume=()
 [ -f "$run/train_state.pt" ] && resume=(--resume)
-$MOO train --data data/paper10k --val-data data/val --policy "$kind" --preset moo-cpu --history 1 --gripper-token --steps "$STEPS" \
+$MOO train --data data/paper10k --val-data data/val --policy "$kind" --preset moo-cpu --history 1 --gripper-token "${lift[@]}" --steps "$STEPS" \
   --batch 32 --threads 2 --save-every 500 --keep-every 2500 --val-every 1000 --detector "$detector" --out "$run" "${resume[@]}" ${TRAIN_ARGS:-}
 
 # 3. closed loop: five skills x three splits x 50 episodes, with the shipped detector (the controls: their own mask source)
