@@ -3,7 +3,8 @@
     from openmoo.policy import make_policy, save_policy, load_policy
     policy = make_policy("moo-cpu")                     # or a PolicyConfig
     policy.reset("pick purple eggplant", mask)          # mask: (128, 128) float from openmoo.mask
-    policy.reset("pick purple eggplant", mask, box_size=box_sizes(boxes, 128))  # box_tokens / lift_tokens (the shipped MOO)
+    policy.reset("pick purple eggplant", mask, box_size=box_sizes(boxes, 128))  # box_tokens / lift_tokens (the shipped MOO):
+                                                        # openmoo.mask.box_sizes of the detector's boxes
     action, terminate = policy.act(obs)                 # one control step
     loss = policy(batch)["loss"]                        # behaviour cloning (see openmoo.policy.base)
 """
