@@ -17,8 +17,8 @@ keeping what they leave in its process (renderers, policies). ``ray`` says which
 
 A process that already holds a Ray connection (a test's, a notebook's) keeps using it. On Ray each
 worker is an actor asking for one CPU; an actor whose process dies (killed, out of memory, its node
-lost) is started again, initializer included, and the jobs it held are run again, up to ``RETRIES``
-times each: slot functions must be safe to run twice, which ours are (a job's outcome depends on
+lost) is started again, initializer included, and once it answers the jobs it held are run again,
+up to ``RETRIES`` times each: slot functions must be safe to run twice, which ours are (a job's outcome depends on
 its seeds alone, and on Ray only the driver writes results). Ray is an optional extra:
 ``pip install -e ".[ray]"``.
 """
@@ -30,12 +30,14 @@ import multiprocessing as mp
 import os
 import sys
 import tempfile
+import time
 from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
 
 RAY_LOCAL = "local"
 RETRIES = 3  # runs of a job whose worker was lost, beyond the first
 IN_FLIGHT = 2  # jobs queued on each Ray worker, so it never waits for the driver between two
+RESTART_TIMEOUT_S = 600.0  # how long a lost Ray worker may take to come back before the run gives up
 # The driver's rendering and thread settings go to every Ray worker, so that it renders and threads as a
 # local worker (which inherits the driver's environment) would; unset ones keep the node's own.
 FORWARDED_ENV = ("MUJOCO_GL", "PYOPENGL_PLATFORM", "LP_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS", "HF_HUB_OFFLINE")
@@ -130,6 +132,27 @@ class Worker:
     def run(self, fn: Callable, job):
         return fn(job)
 
+    def ready(self) -> bool:
+        return True
+
+
+def _wait_until_back(ray, actor, timeout: float) -> None:
+    """Block until a lost actor answers again. Ray restarts it (max_restarts=-1), but a job sent
+    while it restarts fails at once unrun ("the actor is restarting"); on a slow host that window
+    would use up a job's retries without the job ever running."""
+    deadline = time.monotonic() + timeout
+    while True:
+        try:
+            ray.get(actor.ready.remote(), timeout=max(1.0, min(30.0, deadline - time.monotonic())))
+            return
+        except (ray.exceptions.RayActorError, ray.exceptions.ActorUnavailableError, ray.exceptions.GetTimeoutError) as e:
+            if getattr(e, "actor_init_failed", False):
+                raise
+            if time.monotonic() >= deadline:
+                raise RuntimeError(f"ray: a lost worker did not come back within {timeout:.0f} s (is its node gone, "
+                                   "or the cluster out of CPUs?)") from e
+            time.sleep(0.2)
+
 
 def _on_ray(fn: Callable, jobs: list, workers: int, initializer: Callable | None, initargs: tuple, address: str,
             label: Callable) -> Iterator:
@@ -165,6 +188,7 @@ def _on_ray(fn: Callable, jobs: list, workers: int, initializer: Callable | None
                     raise RuntimeError(f"{label(job)} lost its Ray worker {lost[i]} times; giving up") from e
                 print(f"ray: a worker was lost during {label(job)}; running it again ({lost[i]}/{RETRIES})", file=sys.stderr, flush=True)
                 todo.appendleft((i, job))
+                _wait_until_back(ray, a, RESTART_TIMEOUT_S)
             else:
                 yield result
             submit(a)
@@ -173,4 +197,4 @@ def _on_ray(fn: Callable, jobs: list, workers: int, initializer: Callable | None
             ray.kill(a)
 
 
-__all__ = ["FORWARDED_ENV", "RAY_LOCAL", "RETRIES", "connect", "import_ray", "returned_file", "unordered", "write_returned"]
+__all__ = ["FORWARDED_ENV", "RAY_LOCAL", "RESTART_TIMEOUT_S", "RETRIES", "connect", "import_ray", "returned_file", "unordered", "write_returned"]

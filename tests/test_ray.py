@@ -157,6 +157,43 @@ def test_a_job_that_keeps_killing_its_worker_is_given_up_after_the_retries(clust
         list(unordered(die_on_first_run, [("d", 99)], workers=1, ray=RAY_LOCAL))
 
 
+class _Restarting:
+    """A stand-in for a Ray actor that is restarting: its first ``unavailable`` calls fail unrun."""
+
+    def __init__(self, unavailable: int):
+        self.calls, self.unavailable = 0, unavailable
+        self.ready = self
+
+    def remote(self):
+        self.calls += 1
+        if self.calls <= self.unavailable:
+            return ray.exceptions.ActorUnavailableError("The actor is restarting.", None)
+        return True
+
+
+class _Get:
+    exceptions = ray.exceptions
+
+    @staticmethod
+    def get(ref, timeout=None):
+        if isinstance(ref, Exception):
+            raise ref
+        return ref
+
+
+def test_a_lost_worker_is_waited_for_before_a_job_is_sent_to_it_again(monkeypatch):
+    """Jobs sent to a restarting actor fail unrun; on a slow host that window used to eat a job's
+    retries ("lost its Ray worker 4 times") although the job ran once."""
+    from openmoo import parallel
+
+    monkeypatch.setattr(parallel.time, "sleep", lambda s: None)
+    actor = _Restarting(unavailable=25)
+    parallel._wait_until_back(_Get, actor, timeout=60)
+    assert actor.calls == 26  # returned on the first answer, after every refusal
+    with pytest.raises(RuntimeError, match="did not come back within 0 s"):
+        parallel._wait_until_back(_Get, _Restarting(unavailable=10**9), timeout=0)
+
+
 def test_ray_evaluation_gives_the_local_records_and_brings_the_videos_back(cluster, tmp_path):
     def records(out: Path) -> list[dict]:
         rows = [json.loads(x) for x in (out / "episodes.jsonl").read_text().splitlines()]
