@@ -18,9 +18,9 @@ keeping what they leave in its process (renderers, policies). ``ray`` says which
 A process that already holds a Ray connection (a test's, a notebook's) keeps using it. On Ray each
 worker is an actor asking for one CPU; an actor whose process dies (killed, out of memory, its node
 lost) is started again, initializer included, and once it answers the jobs it held are run again,
-up to ``RETRIES`` times each: slot functions must be safe to run twice, which ours are (a job's outcome depends on
-its seeds alone, and on Ray only the driver writes results). Ray is an optional extra:
-``pip install -e ".[ray]"``.
+up to ``RETRIES`` times each: slot functions must be safe to run twice, which ours are (a job's
+outcome depends on its seeds alone, and on Ray only the driver writes results). Ray is an optional
+extra: ``pip install -e ".[ray]"``.
 """
 
 from __future__ import annotations
