@@ -45,8 +45,9 @@ class OwlViTDetector:
         except (OSError, ValueError) as e:
             raise DetectorError(
                 f"{variant} weights {model!r} are not available here ({type(e).__name__}). openmoo never downloads at run "
-                f"time: on a machine with internet run `huggingface-cli download {DEFAULT_MODELS[variant]} --local-dir DIR`, copy DIR "
-                f"here and pass it (--detector-weights DIR); or use the embedded detector (--detector miniowl)."
+                f"time: on a machine with internet run `huggingface-cli download {DEFAULT_MODELS[variant]}` and copy the "
+                f"Hugging Face cache here (then --detector {variant} finds them), or `--local-dir DIR` and pass the folder "
+                f"(`moo detect --weights DIR`, make_detector({variant!r}, model=DIR)); or use the embedded detector (--detector miniowl)."
             ) from None
 
     def _autocast(self):

@@ -434,14 +434,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    "object with a same-colour and a same-category distractor")
     p.add_argument("--text-noise", type=float, default=0.5, help="norm of the noise added to text embeddings in training (0: none)")
     p.add_argument("--procedural-share", type=_share, default=0.0, help="share of scenes built around a procedural object "
-                   "(openmoo.catalog.procedural) queried by its generated names (0: none, the shipped recipe)")
+                   "(openmoo.catalog.procedural) queried by its generated names (0: none; the shipped version 4: 0.3)")
     p.add_argument("--procedural-objects", type=non_negative_int, default=2000, help="size of the pool of procedural objects")
     p.add_argument("--procedural-seed", type=_training_generator_seed, default=1, help="generator seed of that pool "
                    f"(never a held-out one: {', '.join(map(str, HELDOUT_GENERATOR_SEEDS))})")
     p.add_argument("--init", default=None, metavar="DETECTOR", help=f"start from these miniowl weights (a folder, {NAME!r} "
                    "for the shipped ones or miniowl-v2 for version 2) instead of random ones: fine-tuning (off: train from scratch)")
     p.add_argument("--hard-negatives", action=argparse.BooleanOptionalAction, default=False, help="negatives first of a queried "
-                   "object's colour and another shape and of its shape and another colour (off: the shipped recipe)")
+                   "object's colour and another shape and of its shape and another colour (off by default; on in the shipped version 4)")
 
 
 def _share(text: str) -> float:
