@@ -238,6 +238,7 @@ class TrainingError(RuntimeError):
 
 
 STATE = "train_state.pt"
+DEFAULT_DETECTOR = "miniowl"  # the masks of a new run that names no --detector
 # the flags that define the model; on --resume they must agree with the checkpoint (or be left out)
 MODEL_FLAGS = {"policy": "moo", "preset": "moo-cpu", "history": 6, "gripper_token": False, "chunk": 1, "proprio_bands": 0,
                "gripper_crop": 0, "aux_goal": 0.0, "box_tokens": False, "lift_tokens": False}
@@ -261,6 +262,8 @@ def _start(args, out: Path, device: str):
         for flag, default in MODEL_FLAGS.items():
             if getattr(args, flag) is None:
                 setattr(args, flag, default)
+        if args.detector is None:
+            args.detector = DEFAULT_DETECTOR
         policy = make_policy(preset(args.preset, args.policy, history=args.history, gripper_token=args.gripper_token,
                                     chunk=args.chunk, proprio_bands=args.proprio_bands,
                                     gripper_crop=args.gripper_crop, aux_goal=args.aux_goal, box_tokens=args.box_tokens,
@@ -317,7 +320,9 @@ def _check_flags(args, policy, out: Path) -> None:
     if "preset" in given and preset(given["preset"], cfg.kind, **arch).to_dict() != cfg.to_dict():
         wrong.append(f"--preset {given['preset']} (the run's architecture differs from it)")
     trained_with = policy.meta.get("detector")
-    if policy.uses_mask and trained_with and args.detector != trained_with:
+    if args.detector is None:  # left out: the run's masks
+        args.detector = trained_with or DEFAULT_DETECTOR
+    elif policy.uses_mask and trained_with and args.detector != trained_with:
         wrong.append(f"--detector {args.detector} (the run trained with {trained_with})")
     run_weight = float(policy.meta.get("tall_weight", 1.0))  # the run's data order: left out, it continues as it was
     if args.tall_weight is None:
@@ -383,9 +388,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="MOO: each mask dot's token also reads where its object stands, its box lifted through the fixed "
                         "camera onto the table (centre and top height, metres), and the gripper token reads them relative "
                         "to the TCP (PolicyConfig.lift_tokens)")
-    p.add_argument("--detector", default="miniowl",
+    p.add_argument("--detector", default=None,
                    help="masks from this detector on each first frame: a backend of `moo detect`, oracle (ground truth), "
-                        "none (all-zero masks, the no-grounding control), or a miniowl weights folder")
+                        "none (all-zero masks, the no-grounding control), or a miniowl weights folder (default miniowl; "
+                        "with --resume, the one the run trained with)")
     p.add_argument("--steps", type=int, default=2000)
     p.add_argument("--batch", type=int, default=32)
     p.add_argument("--lr", type=float, default=1e-3)

@@ -78,6 +78,17 @@ def test_box_tokens_are_refused_for_policies_without_dot_tokens_and_on_a_resume_
     assert r.returncode != 0 and "--lift-tokens (the run has none)" in r.stderr
 
 
+def test_a_resume_that_leaves_out_the_detector_keeps_the_run_s_masks(data, tmp_path):
+    """Left out on --resume, --detector is the run's (not the default miniowl); another one is refused, naming both."""
+    out = tmp_path / "moo"
+    subprocess.run(_train_cmd(data, out, "--detector", "oracle", "--steps", "2"), check=True, capture_output=True)
+    r = subprocess.run(_train_cmd(data, out, "--detector", "none", "--resume"), capture_output=True, text=True)
+    assert r.returncode != 0 and "--detector none (the run trained with oracle)" in r.stderr
+    subprocess.run(_train_cmd(data, out, "--resume"), check=True, capture_output=True)
+    meta = json.loads((out / "config.json").read_text())
+    assert meta["steps"] == 4 and meta["detector"] == "oracle"
+
+
 def test_tall_weight_draws_episodes_of_tall_objects_more_often(data, tmp_path):
     import numpy as np
 
