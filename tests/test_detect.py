@@ -385,3 +385,23 @@ def test_bf16_autocast_defaults_to_what_the_cpu_does_natively(monkeypatch):
     finally:
         monkeypatch.delenv("OPENMOO_BF16")
         hardware.fast_bf16.cache_clear()
+
+
+def test_folding_batchnorm_into_the_convolutions_keeps_the_shipped_detector_s_outputs():
+    """Inference runs a copy with each BatchNorm folded into its convolution: the same patch
+    embeddings, boxes and logits as the network as trained (fp32), and no BatchNorm left in it."""
+    import torch
+
+    from openmoo.detect.miniowl import MiniOwlDetector, fold_batchnorm
+
+    det = MiniOwlDetector.load()
+    folded = fold_batchnorm(det.model)
+    assert not any(isinstance(m, torch.nn.BatchNorm2d) for m in folded.modules())
+    assert any(isinstance(m, torch.nn.BatchNorm2d) for m in det.model.modules())  # the loaded network is left as it was
+    rgb = torch.from_numpy(np.random.default_rng(0).integers(0, 256, (2, 3, 128, 128))).float()
+    with torch.no_grad():
+        a, b = det.model.image_features(rgb), folded.image_features(rgb)
+    for key in ("emb", "box", "shift", "scale"):
+        assert torch.allclose(a[key], b[key], atol=1e-4), key
+    q = det.model.embed_text(torch.randn(3, 384))[None].expand(2, -1, -1)
+    assert torch.allclose(det.model.logits(a, q), folded.logits(b, q), atol=1e-3)

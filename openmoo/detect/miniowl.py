@@ -99,6 +99,24 @@ class MiniOwl(nn.Module):
         return (sim + feats["shift"][:, None]) * feats["scale"][:, None]
 
 
+def fold_batchnorm(model: MiniOwl) -> MiniOwl:
+    """A copy of an eval-mode network with every convolution followed by a BatchNorm folded into
+    one convolution (the same function, fewer passes over the feature maps) and its weights in
+    channels-last order (which oneDNN's bf16 convolutions run faster); for inference only: the
+    folded copy has no BatchNorm statistics left to train."""
+    import copy
+
+    from torch.nn.utils.fusion import fuse_conv_bn_eval
+
+    folded = copy.deepcopy(model).eval()
+    for seq in folded.modules():
+        if isinstance(seq, nn.Sequential):
+            for i in range(len(seq) - 1):
+                if isinstance(seq[i], nn.Conv2d) and isinstance(seq[i + 1], nn.BatchNorm2d):
+                    seq[i], seq[i + 1] = fuse_conv_bn_eval(seq[i], seq[i + 1]), nn.Identity()
+    return folded.to(memory_format=torch.channels_last)
+
+
 def exemplar_canvas(crop: np.ndarray, image_size: int = 128, grid: int = 16) -> tuple[np.ndarray, np.ndarray]:
     """The exemplar pasted at its own scale (shrunk only if larger than half the image) at the
     centre of a neutral grey canvas, and the fraction of each patch it covers (grid x grid, flat)."""
@@ -141,8 +159,12 @@ class MiniOwlDetector:
 
     name = NAME
 
-    def __init__(self, model: MiniOwl, config: dict, threshold: float = 0.0, bf16: bool | None = None):
+    def __init__(self, model: MiniOwl, config: dict, threshold: float = 0.0, bf16: bool | None = None, fold: bool = True):
         self.model = model.eval()
+        # what inference runs: the same weights with each BatchNorm folded into its convolution, channels-last
+        # (``model`` stays as loaded, e.g. for a trainer's --init to read its state_dict);
+        # fold=False runs ``model`` itself (the baseline of recipes/detector_latency.py)
+        self._net = fold_batchnorm(self.model) if fold else self.model
         # bf16 autocast for the image tower where the CPU has bf16 (default; see openmoo.hardware); heads and logits stay fp32
         self.bf16 = fast_bf16() if bf16 is None else bf16
         self.config = config
@@ -180,17 +202,17 @@ class MiniOwlDetector:
 
             x = np.array(Image.fromarray(image).resize((size, size), Image.BILINEAR))
         with torch.autocast("cpu", dtype=torch.bfloat16, enabled=self.bf16):
-            return self.model.image_features(torch.from_numpy(np.array(x, copy=True)).permute(2, 0, 1)[None].float())
+            return self._net.image_features(torch.from_numpy(np.array(x, copy=True)).permute(2, 0, 1)[None].float())
 
     def _calibrate(self, logits: torch.Tensor, q: torch.Tensor) -> torch.Tensor:
         """(Q, P) logits -> the same z-scored by each query's best logit on the reference images."""
         ref = self._reference
-        ref_max = self.model.logits(ref, q[None].expand(len(ref["emb"]), -1, -1)).amax(-1)  # (R, Q)
+        ref_max = self._net.logits(ref, q[None].expand(len(ref["emb"]), -1, -1)).amax(-1)  # (R, Q)
         med, sd = ref_max.median(0).values, ref_max.std(0) if len(ref_max) > 1 else torch.ones(len(q))
         return (logits - med[:, None]) / (sd[:, None] + 1e-3)
 
     @classmethod
-    def load(cls, path: str | Path | None = None, threshold: float | None = None) -> "MiniOwlDetector":
+    def load(cls, path: str | Path | None = None, threshold: float | None = None, fold: bool = True) -> "MiniOwlDetector":
         from openmoo.checkpoint import load_into, read_folder
 
         folder = Path(path) if path else shipped_folder()
@@ -200,7 +222,7 @@ class MiniOwlDetector:
         load_into(model, state, folder, DetectorError)
         threshold = cfg.get("threshold", 0.0) if threshold is None else threshold
         cfg["weights_digest"] = _digest(files, threshold)
-        return cls(model, cfg, threshold)
+        return cls(model, cfg, threshold, fold=fold)
 
     def _query_vectors(self, image_size: int, queries: list[Query]) -> torch.Tensor:
         from openmoo.text import TextEncoder
@@ -211,7 +233,7 @@ class MiniOwlDetector:
             templates = self.text_templates
             emb = torch.from_numpy(TextEncoder.shared().embed([tpl.replace("{}", t) for t in new for tpl in templates]))
             with torch.no_grad():  # a prompt ensemble: the mean of the templates' query embeddings
-                vecs = self.model.embed_text(emb).view(len(new), len(templates), -1)
+                vecs = self._net.embed_text(emb).view(len(new), len(templates), -1)
                 vecs = vecs[:, 0] if len(templates) == 1 else F.normalize(vecs.mean(1), dim=-1)
                 for t, v in zip(new, vecs):
                     self._text[t] = v
@@ -224,7 +246,7 @@ class MiniOwlDetector:
     def embed_image_query(self, crop: np.ndarray, image_size: int = 128) -> torch.Tensor:
         """Mean class embedding of the patches the exemplar covers (see :func:`exemplar_canvas`)."""
         canvas, weight = exemplar_canvas(crop, image_size, self.model_grid(image_size))
-        feats = self.model.image_features(torch.from_numpy(canvas).permute(2, 0, 1)[None].float())
+        feats = self._net.image_features(torch.from_numpy(canvas).permute(2, 0, 1)[None].float())
         return image_query_vector(feats["emb"], torch.from_numpy(weight)[None])[0]
 
     def model_grid(self, image_size: int) -> int:
@@ -238,7 +260,7 @@ class MiniOwlDetector:
         h, w = image.shape[:2]
         feats = self._features(image)  # at the training resolution; boxes come back in the input's pixels
         q = self._query_vectors(int(self.config.get("image_size", 128)), queries)
-        logits = self.model.logits(feats, q[None])[0]  # (Q, P)
+        logits = self._net.logits(feats, q[None])[0]  # (Q, P)
         if self._reference is not None:
             logits = self._calibrate(logits, q)
         # boxes in the image's pixels, clipped to it (a box head may reach a little past an edge)
