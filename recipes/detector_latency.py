@@ -26,7 +26,7 @@ def main() -> None:
     ap.add_argument("--fp32", action="store_true", help="no bf16 autocast even where the CPU has it")
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
-    base = MiniOwlDetector.load(fold=False)
+    base = MiniOwlDetector.load()  # its .model is the network as trained
     bf16 = False if args.fp32 else base.bf16
     cfg, thr = base.config, base.threshold
     folded = fold_batchnorm(base.model).to(memory_format=torch.contiguous_format)

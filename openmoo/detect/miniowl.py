@@ -212,7 +212,7 @@ class MiniOwlDetector:
         return (logits - med[:, None]) / (sd[:, None] + 1e-3)
 
     @classmethod
-    def load(cls, path: str | Path | None = None, threshold: float | None = None, fold: bool = True) -> "MiniOwlDetector":
+    def load(cls, path: str | Path | None = None, threshold: float | None = None) -> "MiniOwlDetector":
         from openmoo.checkpoint import load_into, read_folder
 
         folder = Path(path) if path else shipped_folder()
@@ -222,7 +222,7 @@ class MiniOwlDetector:
         load_into(model, state, folder, DetectorError)
         threshold = cfg.get("threshold", 0.0) if threshold is None else threshold
         cfg["weights_digest"] = _digest(files, threshold)
-        return cls(model, cfg, threshold, fold=fold)
+        return cls(model, cfg, threshold)
 
     def _query_vectors(self, image_size: int, queries: list[Query]) -> torch.Tensor:
         from openmoo.text import TextEncoder
