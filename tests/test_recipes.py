@@ -47,3 +47,14 @@ def test_lift_check_measures_the_lifted_boxes_against_the_experts_grasps(tmp_pat
     lift = next(line for line in out.splitlines() if line.startswith("| lift"))
     ray = next(line for line in out.splitlines() if line.startswith("| dot ray at 3 cm"))
     assert lift.count(" cm |") == 6 and ray.count(" cm |") == 3  # the row names its height, then two distances
+
+
+def test_main_job_seeds_counts_each_seeds_verdict():
+    out = subprocess.run([sys.executable, str(ROOT / "recipes" / "main_job_seeds.py"), "--policy", "expert", "--seeds", "2"],
+                         capture_output=True, text=True, check=True).stdout
+    verdicts = [line.split()[2] for line in out.splitlines() if line.startswith("seed ")]
+    assert len(verdicts) == 2 and set(verdicts) <= {"SUCCESS", "failure"}
+    k = verdicts.count("SUCCESS")
+    assert f"'pick purple eggplant' with expert: {k} of 2 seeds succeed" in out
+    bad = subprocess.run([sys.executable, str(ROOT / "recipes" / "main_job_seeds.py"), "--seeds", "0"], capture_output=True, text=True)
+    assert bad.returncode == 2 and "--seeds must be at least 1" in bad.stderr
