@@ -10,17 +10,17 @@
 #   recipes/policies.sh moo-nomask   # MOO with an all-zero mask (the no-grounding control)
 #
 # Environment: MOO (the command, default `moo`), WORKERS (default 2), STEPS (default 15000),
-# DETECTOR (moo and vima_like: the masks to train with, default miniowl-v2 for moo, miniowl for vima_like),
+# DETECTOR (moo and vima_like: the masks to train with, default miniowl, the shipped detector),
 # TRAIN_ARGS (more `moo train` options, e.g. TRAIN_ARGS="--lr 5e-4"; word-split).
 set -euo pipefail
 name=${1:?usage: recipes/policies.sh moo|rt1|vima_like|moo-oracle|moo-nomask}
 MOO=${MOO:-moo}
 WORKERS=${WORKERS:-2}
 STEPS=${STEPS:-15000}
-# The shipped MOO was trained with miniowl version 2's masks (miniowl-v2) and is evaluated with the
-# detector it ships with (miniowl, version 4); DETECTOR=miniowl trains with version 4's masks instead.
+# MOO and VIMA-like train with the shipped miniowl's masks (version 4) and are evaluated with it;
+# the release before this one trained MOO with version 2's (DETECTOR=miniowl-v2 rebuilds that).
 case "$name" in
-  moo)        kind=moo;       detector=${DETECTOR:-miniowl-v2}; eval_detector=miniowl ;;
+  moo)        kind=moo;       detector=${DETECTOR:-miniowl}; eval_detector=miniowl ;;
   rt1)        kind=rt1;       detector=miniowl;    eval_detector=miniowl ;;  # RT-1 reads no mask; the detector is not used
   vima_like)  kind=vima_like; detector=${DETECTOR:-miniowl}; eval_detector=miniowl ;;
   moo-oracle) kind=moo;       detector=oracle;     eval_detector=oracle ;;
