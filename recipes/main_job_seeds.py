@@ -32,7 +32,7 @@ def main(argv: list[str] | None = None) -> int:
     results = []
     for seed in tqdm(range(args.seeds), desc="seeds", unit="episode"):
         r = run_instruction(args.instruction, policy=args.policy, detector=args.detector, seed=seed)
-        results.append((seed, bool(r["success"]), r.get("reason", "")))
+        results.append((seed, bool(r["success"]), r["reason"]))
     for seed, ok, reason in results:
         print(f"seed {seed:3d}  {'SUCCESS' if ok else 'failure'}  {reason}")
     k, n = sum(ok for _, ok, _ in results), len(results)
