@@ -329,7 +329,7 @@ def _bench_detector(args) -> int:
 
 def _eval(args) -> int:
     from openmoo.evaluate import ALL_SPLITS, evaluate_many, parse_list
-    from openmoo.reports import format_comparison, format_table
+    from openmoo.reports import format_comparison, format_endings, format_table
     from openmoo.sim.skills import SKILLS
 
     if args.instructions:
@@ -350,6 +350,8 @@ def _eval(args) -> int:
         return 0
     for s in res.values():
         print(format_table(s, skills, splits) + "\n")
+        if s["endings"]:
+            print("How the failures ended:\n\n" + format_endings(s, skills) + "\n")
     if len(res) > 1:
         print(format_comparison(res, splits))
     print(f"results: {args.out}")

@@ -492,6 +492,7 @@ class EpisodeResult:
     truncated: bool  # ended at the skill's time limit
     clipped: int  # action values the env clipped to its bounds, over the episode
     not_found: bool  # the detector missed an instruction object: no step was taken
+    ending: str = "failed"  # "success", or how it failed (openmoo.sim.skills.ENDINGS: "never grasped", "object not found", ...)
 
 
 OnStep = Callable[[TabletopEnv, dict, "Step | None"], None]
@@ -523,6 +524,7 @@ def run_episode(env: TabletopEnv, agent: Agent, seed: int, options: dict | None 
         reason=info.get("reason", "") if found else f"object not found: {g.not_found}",
         steps=int(info["steps"]), failure=info["failure"], truncated=bool(trunc), clipped=int(info.get("clipped_total", 0)),
         not_found=not found,
+        ending=info.get("ending", "failed") if found else "object not found",
     )
 
 

@@ -24,8 +24,9 @@ detector: :class:`openmoo.pointing.PointingQueries`, frames kept under ``OUT/<po
 Output folder, per policy (``OUT/<policy>/``):
     episodes.jsonl   one line per finished episode (resuming skips these)
     results.json     the success table by skill x split with Wilson 95 % intervals, per object,
+                     how each skill's failures ended ("never grasped", "upside down", ...),
                      and what produced it: policy, detector, dataset, seeds, code version
-    results.md       the same table in markdown
+    results.md       the same tables in markdown
     videos/          a sample of successes and failures per cell (first frame shows boxes and mask)
 and, with several policies, ``OUT/comparison.md`` and ``OUT/comparison.png`` (a bar chart).
 
@@ -47,7 +48,8 @@ import numpy as np
 from openmoo.catalog import EVAL_SPLITS
 from openmoo.episode import EpisodeVideo, make_agent, modality_queries, policy_label, run_episode
 from openmoo.parallel import each, import_ray, returned_file, write_returned
-from openmoo.reports import format_comparison, format_objects, format_table, plot_comparison, plot_curve, summarize
+from openmoo.reports import (format_comparison, format_endings, format_objects, format_table, plot_comparison, plot_curve,
+                             summarize)
 from openmoo.sim.env import TabletopEnv
 from openmoo.sim.skills import get_skill
 
@@ -110,6 +112,8 @@ def _run_job(job: Job) -> dict:
         "reason": r.reason,
         "steps": r.steps,
         "not_found": r.not_found,
+        "ending": r.ending,
+        "time_limit": r.truncated,
         "seconds": round(time.perf_counter() - t0, 3),
     }
     outcome = "success" if rec["success"] else "failure"
@@ -259,7 +263,8 @@ def evaluate(
     }
     if out is not None:
         (out / "results.json").write_text(json.dumps(summary, indent=1))
-        (out / "results.md").write_text(format_table(summary, skills, splits) + "\n\n" + format_objects(summary) + "\n")
+        (out / "results.md").write_text(format_table(summary, skills, splits) + "\n\nHow the failures ended:\n\n"
+                                        + format_endings(summary, skills) + "\n\n" + format_objects(summary) + "\n")
     return summary
 
 

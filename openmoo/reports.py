@@ -72,6 +72,7 @@ def summarize(records: list[dict]) -> dict:
     """Success per skill x split (+ Wilson intervals), per skill and split averages, per object."""
     cells: dict[str, dict] = {}
     objects: dict[str, dict] = {}
+    endings: dict[str, dict] = {}
     for r in records:
         c = cells.setdefault(f"{r['skill']}/{r['split']}", {"skill": r["skill"], "split": r["split"], "success": 0, "episodes": 0, "not_found": 0})
         c["success"] += r["success"]
@@ -80,6 +81,12 @@ def summarize(records: list[dict]) -> dict:
         o = objects.setdefault(r["target"], {"success": 0, "episodes": 0, "split": r["split"]})
         o["success"] += r["success"]
         o["episodes"] += 1
+        if not r["success"]:  # records written before endings were recorded say "not recorded"
+            e = endings.setdefault(r["skill"], {"failures": 0, "time_limit": 0, "kinds": {}})
+            e["failures"] += 1
+            e["time_limit"] += bool(r.get("time_limit", False))
+            kind = r.get("ending", "not recorded")
+            e["kinds"][kind] = e["kinds"].get(kind, 0) + 1
     for c in list(cells.values()) + list(objects.values()):
         c["rate"] = c["success"] / c["episodes"]
         c["ci95"] = list(wilson(c["success"], c["episodes"]))
@@ -90,6 +97,8 @@ def summarize(records: list[dict]) -> dict:
         "cells": cells,
         "split_mean": {s: float(np.mean(v)) for s, v in by_split.items()},  # mean over skills, as in the paper's figure
         "per_object": dict(sorted(objects.items())),
+        "endings": {sk: e | {"kinds": dict(sorted(e["kinds"].items(), key=lambda kv: (-kv[1], kv[0])))}
+                    for sk, e in endings.items()},  # per skill, failures by how they ended, most frequent first
         "episodes": len(records),
     }
 
@@ -121,6 +130,19 @@ def format_table(summary: dict, skills: list[str], splits: list[str]) -> str:
         row = [_pct(summary["cells"][f"{sk}/{sp}"]) if f"{sk}/{sp}" in summary["cells"] else "-" for sp in splits]
         lines.append(f"| {sk} | " + " | ".join(row) + " |")
     lines.append("| **mean over skills** | " + " | ".join(f"**{100 * summary['split_mean'].get(sp, 0):.0f} %**" for sp in splits) + " |")
+    return "\n".join(lines)
+
+
+def format_endings(summary: dict, skills: list[str]) -> str:
+    """Markdown: per skill, how its failed episodes ended (``openmoo.sim.skills.ENDINGS``), most
+    frequent first, over all splits, and how many of them ran to the time limit."""
+    lines = ["| skill | failures | how they ended | at the time limit |", "|---|---|---|---|"]
+    for sk in skills:
+        e = summary.get("endings", {}).get(sk)
+        if e is None:
+            continue
+        kinds = ", ".join(f"{k} {n}" for k, n in e["kinds"].items())
+        lines.append(f"| {sk} | {e['failures']} | {kinds} | {e['time_limit']} |")
     return "\n".join(lines)
 
 

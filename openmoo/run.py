@@ -104,7 +104,8 @@ def _nouns(reading) -> dict:
 def _record(r, policy: str, seed: int, detector: str, queries: list | None, recorder, video) -> dict:
     """What `moo run` reports of an episode (and the video and first frame it writes)."""
     result = {"instruction": r.instruction, "skill": r.skill, "policy": policy, "seed": seed, "objects": r.objects,
-              "success": r.success, "reason": r.reason, "steps": r.steps, "failure": r.failure, "not_found": r.not_found}
+              "success": r.success, "reason": r.reason, "steps": r.steps, "failure": r.failure, "not_found": r.not_found,
+              "ending": r.ending}
     g = r.grounding
     if g.boxes is not None:
         result["modality"], result["queries"] = g.modality, g.queries

@@ -22,7 +22,7 @@ def test_run_expert_writes_video_and_first_frame(tmp_path, capsys):
     video = tmp_path / "run.gif"
     assert main(["run", "knock red soda can over", "--policy", "expert", "--seed", "1", "--video", str(video), "--json"]) == 0
     res = json.loads(capsys.readouterr().out)
-    assert res["success"] and res["skill"] == "knock_over"
+    assert res["success"] and res["skill"] == "knock_over" and res["ending"] == "success"
     assert video.stat().st_size > 10_000 and (tmp_path / "run.png").exists()
 
 

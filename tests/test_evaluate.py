@@ -6,7 +6,7 @@ import json
 import pytest
 
 from openmoo.cli import main
-from openmoo.reports import summarize, wilson
+from openmoo.reports import format_endings, summarize, wilson
 
 SKILLS = ["pick", "move_near", "knock_over", "place_upright", "place_into"]
 
@@ -30,6 +30,22 @@ def test_summarize_counts_cells_objects_and_split_means():
     assert s["cells"]["pick/seen"]["rate"] == 0.5 and s["cells"]["knock_over/seen"]["rate"] == 1.0
     assert s["split_mean"]["seen"] == 0.75  # the mean over skills, not over episodes
     assert s["per_object"]["a"]["episodes"] == 2 and s["per_object"]["b"]["success"] == 0
+    assert s["endings"] == {"pick": {"failures": 1, "time_limit": 0, "kinds": {"not recorded": 1}}}  # a record from before endings
+
+
+def test_endings_count_each_skills_failures_by_kind_most_frequent_first():
+    def rec(skill, ending, time_limit=False):
+        return {"skill": skill, "split": "seen", "target": "a", "success": ending == "success", "not_found": ending == "object not found",
+                "ending": ending, "time_limit": time_limit}
+
+    recs = [rec("pick", "dropped"), rec("pick", "never grasped", True), rec("pick", "never grasped"), rec("pick", "success"),
+            rec("place_upright", "upside down"), rec("knock_over", "success")]
+    s = summarize(recs)
+    assert s["endings"]["pick"] == {"failures": 3, "time_limit": 1, "kinds": {"never grasped": 2, "dropped": 1}}
+    assert list(s["endings"]) == ["pick", "place_upright"]  # a skill without failures has no row
+    md = format_endings(s, ["pick", "knock_over", "place_upright"])
+    assert "| pick | 3 | never grasped 2, dropped 1 | 1 |" in md and "| place_upright | 1 | upside down 1 | 0 |" in md
+    assert "knock_over" not in md
 
 
 @pytest.fixture(scope="module")
@@ -61,6 +77,13 @@ def test_end_to_end_eval_writes_tables_chart_videos_and_resumes(trained, capsys)
     assert "| place_into |" in md and "mean over skills" in md
     lines = (folder / "episodes.jsonl").read_text().splitlines()
     assert len(lines) == 5 and {json.loads(x)["skill"] for x in lines} == set(SKILLS)
+    from openmoo.sim.skills import ENDINGS
+
+    for x in map(json.loads, lines):  # every episode says how it ended
+        assert (x["ending"] == "success") == x["success"] and (x["success"] or x["ending"] in ENDINGS)
+        assert isinstance(x["time_limit"], bool)
+    if not all(json.loads(x)["success"] for x in lines):
+        assert "How the failures ended" in md
     videos = list((folder / "videos").glob("*.mp4"))
     assert len(videos) == 5 and all(v.stat().st_size > 1000 for v in videos)
     assert (folder / "chart.png").stat().st_size > 5000

@@ -94,3 +94,74 @@ def test_place_into(container):
     assert ok, why
     w.set_obj_pose(0, c.to_world([0.2, 0.0, 0.025]))  # beside it
     assert not env.success()[0]
+
+
+# ------------------------------------------------------------------------------ how failures end
+def _ending(env, held):
+    env.episode.held = held
+    return env.ending()
+
+
+def test_pick_endings_tell_never_grasped_dropped_and_held_too_low():
+    env = _env("pick", ["red soda can"])
+    assert _ending(env, False) == "never grasped"
+    assert _ending(env, True) == "dropped"  # held at some step, not now
+    _grasp_at(env, 0, 0.05)
+    assert not env.success()[0] and _ending(env, True) == "held, not lifted"
+
+
+def test_move_near_endings_tell_in_hand_too_far_and_not_moved():
+    env = _env("move_near", ["red apple", "blue plastic bowl"])
+    w = env.world
+    assert _ending(env, False) == "never grasped"
+    w.set_hand([0.3, -0.2, 0.3])
+    assert _ending(env, True) == "released, not moved"
+    w.set_obj_pose(0, w.obj(0).pos + [0.08, 0, 0])
+    assert not env.success()[0] and _ending(env, True) == "released too far"
+    _grasp_at(env, 0, 0.05)
+    assert _ending(env, True) == "in hand at the end"
+
+
+def test_knock_over_endings():
+    env = _env("knock_over", ["red soda can"])
+    assert _ending(env, False) == "not toppled"
+    env.world.set_obj_pose(0, env.world.obj(0).pos + [0, 0, 0.002], quat_mul(yaw_quat(0.3), LYING))
+    assert env.success()[0]  # the ending is asked of failures only; toppled and free is a success
+
+
+def test_place_upright_endings_tell_upside_down_from_still_lying():
+    env = _env("place_upright", ["green water bottle"])
+    w = env.world
+    w.set_hand([0.3, -0.2, 0.3])
+    assert _ending(env, False) == "never grasped"
+    assert _ending(env, True) == "still lying"
+    p = w.obj(0).pos
+    w.set_obj_pose(0, [p[0], p[1], 0.02], [0, 1, 0, 0])  # turned 180 degrees: standing on its head
+    assert not env.success()[0] and _ending(env, True) == "upside down"
+    w.set_obj_pose(0, [p[0], p[1], 0.05], [1, 0, 0, 0])
+    assert not env.success()[0] and _ending(env, True) == "upright, not on the table"
+
+
+def test_place_into_endings():
+    env = _env("place_into", ["red toy block", "white bowl"])
+    env.world.set_hand([0.3, -0.2, 0.3])
+    assert _ending(env, False) == "never grasped"
+    assert _ending(env, True) == "released outside"
+
+
+def test_every_skill_ending_is_a_listed_word_and_episodes_report_theirs():
+    from openmoo.sim.skills import ENDINGS, SKILLS
+
+    for name in SKILLS:
+        env = TabletopEnv(skill=name, segmentation=False)
+        env.reset(seed=1)
+        assert env.ending() in ENDINGS
+    # a real episode: the hand never moves, so a pick runs to its time limit without a grasp
+    env = TabletopEnv(skill="pick", segmentation=False)
+    env.reset(seed=2)
+    info = {}
+    for _ in range(60):
+        _, _, term, trunc, info = env.step(np.zeros(7, np.float32))
+        if term or trunc:
+            break
+    assert trunc and not info["success"] and info["ending"] == "never grasped"

@@ -19,7 +19,9 @@ Action
 Control rate: 10 Hz (50 physics steps of 2 ms; the mocap target moves smoothly over the substeps).
 Episodes end on terminate (success is judged then), at the skill's time limit (truncated; success
 judged then too), or on a physics failure (NaN, an object leaving the workspace), flagged in
-``info["failure"]`` and never counted as success.
+``info["failure"]`` and never counted as success. The last step's info says ``success``, ``reason``
+(in numbers) and ``ending`` ("success", or how it failed: "never grasped", "upside down", ...,
+``openmoo.sim.skills.ENDINGS``).
 """
 
 from __future__ import annotations
@@ -72,6 +74,7 @@ class Episode:
     clipped: int = 0
     done: bool = False
     failure: str | None = None
+    held: bool = False  # object 0 held by both fingers at the end of some step (a failure's ending reads it)
     info: dict = field(default_factory=dict)
 
 
@@ -203,6 +206,7 @@ class TabletopEnv(gym.Env):
         ep.steps += 1
 
         failure = self.world.physics_ok()
+        ep.held = ep.held or (failure is None and self.world.is_grasped(0))
         success, reason = False, ""
         truncated = ep.steps >= get_skill(ep.skill).max_steps
         terminated = bool(terminate) or failure is not None
@@ -212,7 +216,7 @@ class TabletopEnv(gym.Env):
             success, reason = self.success()
         if terminated or truncated:
             ep.done = True
-            ep.info = {"success": success, "reason": reason}
+            ep.info = {"success": success, "reason": reason, "ending": "success" if success else self.ending()}
         obs = self._observe() if failure is None else self._blank_obs()
         info = self._info() | {"clipped": n_clipped, "clipped_total": ep.clipped}
         return obs, float(success), terminated, truncated, info
@@ -295,6 +299,15 @@ class TabletopEnv(gym.Env):
         if ep.failure:
             return False, ep.failure
         return get_skill(ep.skill).success(self.world, ep.start)
+
+    def ending(self) -> str:
+        """How the episode ended if it failed, in the few words of ``openmoo.sim.skills.ENDINGS``
+        ("never grasped", "upside down", ...): the skill's ``ending`` given whether object 0 was ever held."""
+        ep = self.episode
+        if ep.failure:
+            return "physics failure"
+        fn = get_skill(ep.skill).ending
+        return "failed" if fn is None else fn(self.world, ep.start, ep.held)
 
     def _info(self) -> dict:
         ep = self.episode

@@ -1,7 +1,9 @@
 """The five skills: what each asks, how its scenes start, and when it has succeeded.
 
 Success conditions follow RT-1's definitions (metres). Every predicate returns ``(ok, reason)``,
-the reason saying why in numbers ("lifted 0.17 m >= 0.15 and held").
+the reason saying why in numbers ("lifted 0.17 m >= 0.15 and held"). A skill's ``ending`` names how
+a failed episode ended in a few fixed words ("never grasped", "upside down", ...; ``ENDINGS``), so
+evaluations can count failures by kind.
 
 Users add a skill with :func:`register_skill`; the expert (``openmoo.sim.expert``) needs an
 oracle for it too (``register_oracle``).
@@ -31,6 +33,7 @@ class Start:
 
 
 SuccessFn = Callable[[World, Start], "tuple[bool, str]"]
+EndingFn = Callable[[World, Start, bool], str]  # (world, start, X held at some step) -> a failed episode's ending
 
 
 @dataclass(frozen=True)
@@ -42,6 +45,7 @@ class Skill:
     max_steps: int  # time limit in control steps
     success: SuccessFn
     description: str
+    ending: EndingFn | None = None  # how a failure ended (one of ENDINGS); None: "failed"
 
 
 def _deg(cos: float) -> float:
@@ -119,17 +123,70 @@ def place_into_success(w: World, s: Start) -> tuple[bool, str]:
     return ok_in and free, f"{'inside' if ok_in else 'not inside'}: {why}, {'released' if free else 'still in hand'}"
 
 
+
+# ------------------------------------------------------------------------------ how failures end
+# A failed episode's ending, one of these words (plus "object not found" and "physics failure",
+# which the episode runner and the env give before a skill is asked). "held" means both fingers on X
+# at the end of some control step (``World.is_grasped``).
+ENDINGS = ("object not found", "physics failure", "never grasped", "dropped", "held, not lifted", "in hand at the end",
+           "released too far", "released, not moved", "not toppled", "upside down", "still lying", "upright, not on the table",
+           "released outside", "failed")
+UPSIDE_DOWN_COS = -UPRIGHT_COS  # within 20 degrees of upside down
+
+
+def pick_ending(w: World, s: Start, held: bool) -> str:
+    if not held:
+        return "never grasped"
+    return "held, not lifted" if w.is_grasped(0) else "dropped"
+
+
+def move_near_ending(w: World, s: Start, held: bool) -> str:
+    if not held:
+        return "never grasped"
+    if w.hand_touches(0):
+        return "in hand at the end"
+    moved = float(np.linalg.norm(w.obj(0).pos[:2] - s.positions[0][:2]))
+    return "released, not moved" if moved < MOVED_M else "released too far"
+
+
+def knock_over_ending(w: World, s: Start, held: bool) -> str:
+    return "in hand at the end" if w.obj(0).up_cos <= ON_SIDE_COS else "not toppled"
+
+
+def place_upright_ending(w: World, s: Start, held: bool) -> str:
+    if not held:
+        return "never grasped"
+    if w.hand_touches(0):
+        return "in hand at the end"
+    o = w.obj(0)
+    if o.up_cos <= UPSIDE_DOWN_COS:
+        return "upside down"
+    return "upright, not on the table" if o.up_cos >= UPRIGHT_COS else "still lying"
+
+
+def place_into_ending(w: World, s: Start, held: bool) -> str:
+    if not held:
+        return "never grasped"
+    return "in hand at the end" if w.hand_touches(0) else "released outside"
+
+
 SKILLS: dict[str, Skill] = {
-    "pick": Skill("pick", TEMPLATES["pick"], ("target",), "natural", 60, pick_success, "lift X 0.15 m"),
+    "pick": Skill("pick", TEMPLATES["pick"], ("target",), "natural", 60, pick_success, "lift X 0.15 m", pick_ending),
     "move_near": Skill(
-        "move_near", TEMPLATES["move_near"], ("target", "reference"), "natural", 100, move_near_success, "carry X within 0.15 m of Y"
+        "move_near", TEMPLATES["move_near"], ("target", "reference"), "natural", 100, move_near_success,
+        "carry X within 0.15 m of Y", move_near_ending,
     ),
-    "knock_over": Skill("knock_over", TEMPLATES["knock_over"], ("target",), "upright", 60, knock_over_success, "topple upright X"),
+    "knock_over": Skill(
+        "knock_over", TEMPLATES["knock_over"], ("target",), "upright", 60, knock_over_success, "topple upright X",
+        knock_over_ending,
+    ),
     "place_upright": Skill(
-        "place_upright", TEMPLATES["place_upright"], ("target",), "lying", 100, place_upright_success, "stand lying X up"
+        "place_upright", TEMPLATES["place_upright"], ("target",), "lying", 100, place_upright_success, "stand lying X up",
+        place_upright_ending,
     ),
     "place_into": Skill(
-        "place_into", TEMPLATES["place_into"], ("target", "container"), "natural", 100, place_into_success, "put X into container Y"
+        "place_into", TEMPLATES["place_into"], ("target", "container"), "natural", 100, place_into_success,
+        "put X into container Y", place_into_ending,
     ),
 }
 
