@@ -1,6 +1,6 @@
 """Seconds per training step of moo-cpu MOO variants, measured in one process, interleaved, so the
-ratios hold on a busy machine: the shipped architecture in fp32 and in bf16 autocast, and with the
-gripper crop.
+ratios hold on a busy machine: the shipped architecture in fp32 and in bf16 autocast, with two
+frames of history (``--history 2``) and with the gripper crop.
 
     python recipes/train_step_cost.py                 # batch 32, 2 threads, 6 rounds of 5 steps each
 """
@@ -22,7 +22,7 @@ def batch(cfg, b: int, g: torch.Generator) -> dict:
     return {"rgb": torch.randint(0, 256, (b, t, s, s, 3), generator=g, dtype=torch.uint8), "mask": mask,
             "lang": torch.randn(b, 384, generator=g), "proprio": torch.rand(b, t, 8, generator=g) * 0.2,
             "action": torch.randint(0, 256, (b, t, 7), generator=g), "terminate": torch.randint(0, 2, (b, t), generator=g),
-            "valid": torch.ones(b, t, dtype=torch.bool)}
+            "valid": torch.ones(b, t, dtype=torch.bool), "box_size": torch.rand(b, 2, 2, generator=g) * 0.3}
 
 
 def main() -> None:
@@ -34,9 +34,10 @@ def main() -> None:
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     torch.manual_seed(0)
-    shipped = dict(history=1, gripper_token=True)
+    shipped = dict(history=1, gripper_token=True, lift_tokens=True)
     variants = {"shipped (fp32)": (preset("moo-cpu", "moo", **shipped), False),
                 "shipped, bf16 autocast": (preset("moo-cpu", "moo", **shipped), True),
+                "+ --history 2 (fp32)": (preset("moo-cpu", "moo", **(shipped | {"history": 2})), False),
                 f"+ --gripper-crop {args.crop} (fp32)": (preset("moo-cpu", "moo", gripper_crop=args.crop, **shipped), False)}
     g = torch.Generator().manual_seed(0)
     state = {k: (make_policy(c), bf16) for k, (c, bf16) in variants.items()}
