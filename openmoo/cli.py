@@ -350,8 +350,8 @@ def _eval(args) -> int:
         return 0
     for s in res.values():
         print(format_table(s, skills, splits) + "\n")
-        if s["endings"]:
-            print("How the failures ended:\n\n" + format_endings(s, skills) + "\n")
+        if endings := format_endings(s, skills):
+            print(endings + "\n")
     if len(res) > 1:
         print(format_comparison(res, splits))
     print(f"results: {args.out}")

@@ -492,7 +492,7 @@ class EpisodeResult:
     truncated: bool  # ended at the skill's time limit
     clipped: int  # action values the env clipped to its bounds, over the episode
     not_found: bool  # the detector missed an instruction object: no step was taken
-    ending: str = "failed"  # "success", or how it failed (openmoo.sim.skills.ENDINGS: "never grasped", "object not found", ...)
+    ending: str  # "success", or how it failed (openmoo.sim.skills.ENDINGS: "never grasped", "object not found", ...)
 
 
 OnStep = Callable[[TabletopEnv, dict, "Step | None"], None]

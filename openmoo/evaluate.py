@@ -263,8 +263,8 @@ def evaluate(
     }
     if out is not None:
         (out / "results.json").write_text(json.dumps(summary, indent=1))
-        (out / "results.md").write_text(format_table(summary, skills, splits) + "\n\nHow the failures ended:\n\n"
-                                        + format_endings(summary, skills) + "\n\n" + format_objects(summary) + "\n")
+        parts = [format_table(summary, skills, splits), format_endings(summary, skills), format_objects(summary)]
+        (out / "results.md").write_text("\n\n".join(part for part in parts if part) + "\n")
     return summary
 
 

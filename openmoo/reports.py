@@ -134,13 +134,13 @@ def format_table(summary: dict, skills: list[str], splits: list[str]) -> str:
 
 
 def format_endings(summary: dict, skills: list[str]) -> str:
-    """Markdown: per skill, how its failed episodes ended (``openmoo.sim.skills.ENDINGS``), most
-    frequent first, over all splits, and how many of them ran to the time limit."""
-    lines = ["| skill | failures | how they ended | at the time limit |", "|---|---|---|---|"]
-    for sk in skills:
-        e = summary.get("endings", {}).get(sk)
-        if e is None:
-            continue
+    """Markdown, under a heading: per skill, how its failed episodes ended (``openmoo.sim.skills.ENDINGS``),
+    most frequent first, over all splits, and how many of them ran to the time limit; "" where none failed."""
+    rows = [(sk, summary["endings"][sk]) for sk in skills if sk in summary["endings"]]
+    if not rows:
+        return ""
+    lines = ["How the failures ended:", "", "| skill | failures | how they ended | at the time limit |", "|---|---|---|---|"]
+    for sk, e in rows:
         kinds = ", ".join(f"{k} {n}" for k, n in e["kinds"].items())
         lines.append(f"| {sk} | {e['failures']} | {kinds} | {e['time_limit']} |")
     return "\n".join(lines)

@@ -61,12 +61,17 @@ def pick_success(w: World, s: Start) -> tuple[bool, str]:
     return ok, f"lifted {dz:.2f} m ({'>=' if dz >= LIFT_M else '<'} {LIFT_M}) and {'held' if held else 'not held'}"
 
 
+def _moved(w: World, s: Start) -> float:
+    """How far X's centre is from where it started, on the table plane (m)."""
+    return float(np.linalg.norm(w.obj(0).pos[:2] - s.positions[0][:2]))
+
+
 def move_near_success(w: World, s: Start) -> tuple[bool, str]:
     """Task: move X next to Y. Randomisations: X, Y at least 0.22 m apart, 2-4 distractors.
     Success: X's centre within 0.15 m of Y's (xy), X moved >= 0.05 m, X released."""
     x, y = w.obj(0).pos, w.obj(1).pos
     d = float(np.linalg.norm(x[:2] - y[:2]))
-    moved = float(np.linalg.norm(x[:2] - s.positions[0][:2]))
+    moved = _moved(w, s)
     released = not w.hand_touches(0)
     ok = d <= NEAR_M and moved >= MOVED_M and released
     return ok, (
@@ -123,7 +128,6 @@ def place_into_success(w: World, s: Start) -> tuple[bool, str]:
     return ok_in and free, f"{'inside' if ok_in else 'not inside'}: {why}, {'released' if free else 'still in hand'}"
 
 
-
 # ------------------------------------------------------------------------------ how failures end
 # A failed episode's ending, one of these words (plus "object not found" and "physics failure",
 # which the episode runner and the env give before a skill is asked). "held" means both fingers on X
@@ -145,8 +149,7 @@ def move_near_ending(w: World, s: Start, held: bool) -> str:
         return "never grasped"
     if w.hand_touches(0):
         return "in hand at the end"
-    moved = float(np.linalg.norm(w.obj(0).pos[:2] - s.positions[0][:2]))
-    return "released, not moved" if moved < MOVED_M else "released too far"
+    return "released, not moved" if _moved(w, s) < MOVED_M else "released too far"
 
 
 def knock_over_ending(w: World, s: Start, held: bool) -> str:
