@@ -249,6 +249,13 @@ def _train(args) -> int:
     return 0
 
 
+def _pretrain_encoder(args) -> int:
+    from openmoo.pretrain import pretrain
+
+    print(f"pretrained encoder: {pretrain(args)}")
+    return 0
+
+
 def _bench_policy(args) -> int:
     from openmoo.policy.bench import bench_preset, bench_trained, format_report
 
@@ -572,6 +579,14 @@ def build_parser() -> argparse.ArgumentParser:
                        description=train_doc, formatter_class=argparse.RawDescriptionHelpFormatter)
     add_arguments(t)
     t.set_defaults(fn=_train)
+
+    from openmoo.pretrain import __doc__ as pretrain_doc
+    from openmoo.pretrain import add_arguments as pretrain_arguments
+
+    pe = sub.add_parser("pretrain-encoder", help="pretrain a policy's image encoder on simulator renders (then moo train --init-encoder)",
+                        description=pretrain_doc, formatter_class=argparse.RawDescriptionHelpFormatter)
+    pretrain_arguments(pe)
+    pe.set_defaults(fn=_pretrain_encoder)
 
     bp = sub.add_parser("bench-policy", help="parameters, FLOPs, latency per control step, training samples/s")
     bp.add_argument("--presets", default="moo-cpu,moo-2m,moo-10m,moo-111m", help=f"comma-separated presets: {_presets()}; none: only the --policy rows")

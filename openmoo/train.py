@@ -29,7 +29,8 @@ import torch
 
 from openmoo.argtypes import non_negative_float, non_negative_int, positive_float, positive_int
 from openmoo.data.dataset import Dataset, tall_targets
-from openmoo.policy import POLICY_CLASSES, PRESETS, TokenPolicy, load_policy, make_policy, preset, save_policy, train_seconds
+from openmoo.policy import (POLICY_CLASSES, PRESETS, TokenPolicy, load_encoder, load_policy, make_policy, preset, save_policy,
+                            train_seconds)
 from openmoo.windows import METRICS, ValidationSet, WindowSource, dataset_groundings, dataset_langs, episode_labels
 
 
@@ -222,6 +223,7 @@ def _meta(policy, step: int, args, datasets: list[Dataset], seconds: float) -> d
         "steps": step,
         "batch": args.batch,
         "label_sigma": args.label_sigma,
+        "init_encoder": args.init_encoder if args.init_encoder else getattr(policy, "meta", {}).get("init_encoder"),
         "augment": args.augment,
         "train_seconds_this_run": round(seconds, 1),
         # wall-clock training time over every run that led here (--resume adds to the checkpoint's)
@@ -267,8 +269,13 @@ def _start(args, out: Path, device: str):
         policy = make_policy(preset(args.preset, args.policy, history=args.history, gripper_token=args.gripper_token,
                                     chunk=args.chunk, proprio_bands=args.proprio_bands,
                                     gripper_crop=args.gripper_crop, aux_goal=args.aux_goal, box_tokens=args.box_tokens,
-                                    lift_tokens=args.lift_tokens)).to(device)
-        return policy, 0, None
+                                    lift_tokens=args.lift_tokens))
+        if args.init_encoder:
+            load_encoder(policy, args.init_encoder)
+        return policy.to(device), 0, None
+    if args.init_encoder:
+        raise TrainingError(f"--init-encoder starts a new run from a pretrained encoder; {out} already has its weights. "
+                            "Leave it out with --resume (the run's config.json records it), or choose another --out")
     finish(out)  # a save killed after it committed is completed, one killed before is discarded
     policy = load_policy(out, device).train()
     if not isinstance(policy, TokenPolicy):
@@ -392,6 +399,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="masks from this detector on each first frame: a backend of `moo detect`, oracle (ground truth), "
                         "none (all-zero masks, the no-grounding control), or a miniowl weights folder (default miniowl; "
                         "with --resume, the one the run trained with)")
+    p.add_argument("--init-encoder", metavar="DIR",
+                   help="start the image encoder from a pretrained one (`moo pretrain-encoder --out DIR`; same preset and policy)")
     p.add_argument("--steps", type=int, default=2000)
     p.add_argument("--batch", type=int, default=32)
     p.add_argument("--lr", type=float, default=1e-3)

@@ -125,6 +125,37 @@ def load_policy(folder: str | Path, device: str = "cpu") -> TokenPolicy:
     return policy.to(device).eval()
 
 
+# a pretrained image encoder (`moo pretrain-encoder`, openmoo.pretrain): its weights and what it was made with
+ENCODER_WEIGHTS, ENCODER_CONFIG = "encoder.safetensors", "pretrain.json"
+# the PolicyConfig fields that shape the encoder's weights and input: a pretrained encoder fits a policy
+# whose fields all match
+ENCODER_FIELDS = ("kind", "image_size", "downsample", "width", "depth", "stages", "max_stride", "vision_channels",
+                  "mask_dilation", "feature_coords")
+
+
+def load_encoder(policy: TokenPolicy, folder: str | Path) -> dict:
+    """Put a pretrained encoder (``moo pretrain-encoder --out FOLDER``) into ``policy``; returns what
+    its pretrain.json says. Refused, naming the fields that differ, when the architectures do not match."""
+    from safetensors.torch import load_file
+
+    from openmoo.checkpoint import finish
+
+    folder = Path(folder)
+    if folder.is_dir():
+        finish(folder)  # a save killed after it committed is completed, one killed before is discarded
+    if not (folder / ENCODER_WEIGHTS).exists() or not (folder / ENCODER_CONFIG).exists():
+        raise CheckpointError(f"{folder}: no pretrained encoder there ({ENCODER_WEIGHTS} and {ENCODER_CONFIG}, written by "
+                              "`moo pretrain-encoder --out`)")
+    meta = json.loads((folder / ENCODER_CONFIG).read_text())
+    theirs, ours = meta.get("config", {}), policy.config.to_dict()
+    wrong = [f"{f} {theirs.get(f)!r} (the policy has {ours[f]!r})" for f in ENCODER_FIELDS if theirs.get(f) != ours[f]]
+    if wrong:
+        raise CheckpointError(f"{folder}: the encoder was pretrained for another architecture: " + "; ".join(wrong)
+                              + ". Pretrain one with the same --preset and --policy")
+    policy.encoder.load_state_dict(load_file(str(folder / ENCODER_WEIGHTS)))
+    return meta
+
+
 def policy_folder(ref: str | Path) -> Path:
     """The weights folder of a shipped policy by name (moo, rt1, vima_like), or ``ref`` itself."""
     return WEIGHTS / str(ref) if str(ref) in shipped_policies() else Path(ref)
@@ -149,6 +180,7 @@ __all__ = [
     "CheckpointError",
     "PolicyConfig",
     "TokenPolicy",
+    "load_encoder",
     "load_named",
     "load_policy",
     "make_policy",
