@@ -15,13 +15,15 @@ ground-truth boxes (the mask's dots, fixed for the episode as in training).
 
 Targets, from the encoder's last feature map (the heads are dropped after pretraining):
     seg     per pixel of a 16 x 16 grid: background / the first masked object / the second / another object
-    pos     each masked object's centre relative to the TCP (decimetres; Huber loss)
+    pos     where each masked object stands (its body origin, at the base of the catalog's shapes)
+            relative to the TCP (decimetres; Huber loss)
     up      object 0's top direction (unit vector; the side a lying can's top is on)
     held    whether both fingers hold object 0
 
 The encoder is built from the policy preset and flags it will be fine-tuned with (``--preset``,
 ``--policy``), sees the same input (RGB, pixel coordinates and the dilated mask channel, at the
-preset's resolution) and no language (FiLM is the identity at initialisation and stays so here).
+preset's resolution) and no language: FiLM's language weights get no gradient and stay zero, its
+biases are trained with the rest of the encoder.
 """
 
 from __future__ import annotations
@@ -44,6 +46,7 @@ SEG_GRID = 16  # the segmentation target's grid
 SEG_CLASSES = 4  # background, first masked object, second masked object, any other object
 HELD_OUT_SHARDS = 1  # the last shard(s) of the render folder are validation, never trained on
 STATE = "pretrain_state.pt"
+ENCODER_FORMAT = "openmoo-pretrained-encoder"  # pretrain.json's "format" (openmoo.policy.load_encoder checks it)
 
 
 class PretrainError(ValueError):
@@ -131,9 +134,16 @@ def render(root: str | Path, episodes: int, workers: int = 2, seed: int = 0, eve
         raise PretrainError(f"--episodes must be a multiple of {shard_size} (episodes per render shard) and at least "
                             f"{shard_size * (HELD_OUT_SHARDS + 1)} (a training and a held-out shard), got {episodes}")
     root = Path(root)
+    if root.exists() and not root.is_dir():
+        raise PretrainError(f"--renders {root} is a file; give a folder (made if missing)")
+    if root.is_dir() and any(root.iterdir()) and not (root / "renders.json").exists():
+        raise PretrainError(f"--renders {root} holds other files and no renders.json: it is not a render folder; "
+                            "give a new or an existing render folder")
     root.mkdir(parents=True, exist_ok=True)
+    from openmoo.sim.env import SIM_VERSION
+
     header = {"format": "openmoo-renders", "episodes_per_shard": shard_size, "shards": episodes // shard_size, "seed": seed,
-              "every": every, "noise": noise, "mix": "paper", "split": "train"}
+              "every": every, "noise": noise, "mix": "paper", "split": "train", "simulator": SIM_VERSION}
     head = root / "renders.json"
     if head.exists():
         old = json.loads(head.read_text())
@@ -165,11 +175,13 @@ def load_renders(root: str | Path, held_out: bool) -> dict[str, np.ndarray]:
         raise PretrainError(f"{root} holds {len(shards)} render shard(s); pretraining needs more than {HELD_OUT_SHARDS} "
                             "(render them with --episodes)")
     pick = shards[-HELD_OUT_SHARDS:] if held_out else shards[:-HELD_OUT_SHARDS]
-    parts = [dict(np.load(p)) for p in pick]
-    r = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
-    seen = ~np.isnan(r["boxes"]).any(2)  # (N, 2)
-    keep = seen[:, 0] & (seen[:, 1] | ~r["two"])
-    return {k: v[keep] for k, v in r.items()}
+    parts = []
+    for p in pick:
+        r = dict(np.load(p))
+        seen = ~np.isnan(r["boxes"]).any(2)  # (N, 2)
+        keep = seen[:, 0] & (seen[:, 1] | ~r["two"])
+        parts.append(r if keep.all() else {k: v[keep] for k, v in r.items()})
+    return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
 
 
 # ------------------------------------------------------------------------------ the model
@@ -236,12 +248,13 @@ def make_batch(r: dict, idx: np.ndarray, image_size: int, device: str = "cpu") -
     """Rows ``idx`` of the renders as a batch: the first frame's boxes become the mask (as in training)."""
     from openmoo.mask import VALUES, box_sizes, render_mask
 
+    camera = r["rgb"].shape[1]  # the boxes are in the renders' pixels
     mask = np.zeros((len(idx), image_size, image_size), np.float32)
     sizes = np.zeros((len(idx), len(VALUES), 2), np.float32)
     for j, (bb, two) in enumerate(zip(r["boxes"][idx], r["two"][idx])):
         boxes = list(bb[: 2 if two else 1])  # load_renders kept only frames whose masked objects have boxes
-        mask[j] = render_mask(boxes, image_size, image_size)
-        sizes[j] = box_sizes(boxes, image_size)
+        mask[j] = render_mask(boxes, image_size, camera)
+        sizes[j] = box_sizes(boxes, camera)
     pos = r["pos"][idx]
     valid = ~np.isnan(pos).any(2)
     return {k: torch.as_tensor(v).to(device) for k, v in {
@@ -281,60 +294,63 @@ COLUMNS = ["step", "loss", "seg", "pos", "up", "held", "lr", "elapsed_s", "val_s
 def pretrain(args: argparse.Namespace) -> Path:
     from safetensors.torch import save_file
 
-    from openmoo.checkpoint import write_folder
+    from openmoo.checkpoint import finish, member, write_folder
     from openmoo.policy import ENCODER_CONFIG, ENCODER_WEIGHTS, make_policy, preset
-    from openmoo.train import lr_at
+    from openmoo.train import MetricsLog, lr_at
 
     if args.threads:
         torch.set_num_threads(args.threads)
-    out = Path(args.out)
+    out, renders = Path(args.out), Path(args.renders)
     cfg = preset(args.preset, args.policy)
-    frames = render(args.renders, args.episodes, args.workers, args.seed, args.every, shard_size=getattr(args, "shard_size", SHARD))
+    settings = {"config": cfg.to_dict(), "renders": str(renders.resolve()), "steps_total": args.steps, "batch": args.batch,
+                "lr": args.lr, "seed": args.seed}
+    if out.exists() and not out.is_dir():
+        raise PretrainError(f"--out {out} is a file; give a folder")
+    if out.is_dir():
+        finish(out)  # a save killed after it committed is completed, one killed before is discarded
+    st = None
+    if member(out, STATE).exists():  # checked before rendering, which can take long
+        if not args.resume:
+            raise PretrainError(f"{out} already holds a pretraining run: add --resume to continue it, or choose another --out")
+        st = torch.load(member(out, STATE), weights_only=False)
+        wrong = [k for k in settings if st.get(k) != settings[k]]
+        if wrong:
+            raise PretrainError(f"{out} was pretrained with other {', '.join(wrong)} ({', '.join(f'{k}={st.get(k)!r}' for k in wrong)}); "
+                                "--resume continues it as it was made: leave those flags as they were, or choose another --out")
+    frames = render(renders, args.episodes, args.workers, args.seed, args.every, shard_size=getattr(args, "shard_size", SHARD))
     torch.manual_seed(args.seed)
     policy = make_policy(cfg)
     model = EncoderPretrainer(policy)
+    # FiLM reads no language here, so its language weights get no gradient and stay zero; its biases
+    # (the language-free part of each FiLM layer) are trained with the rest of the encoder
     params = [p for n, p in model.named_parameters() if n.startswith(("policy.encoder.", "seg.", "state."))]
     opt = torch.optim.AdamW(params, lr=args.lr, weight_decay=0.01)
+    rng = np.random.default_rng([args.seed, 0])  # the order of training frames, saved with the run
     step, seconds = 0, 0.0
-    from openmoo.checkpoint import finish, member
-
-    if out.exists():
-        finish(out)  # a save killed after it committed is completed, one killed before is discarded
-    state_path = member(out, STATE)
-    if state_path.exists():
-        if not args.resume:
-            raise PretrainError(f"{out} already holds a pretraining run: add --resume to continue it, or choose another --out")
-        st = torch.load(state_path, weights_only=False)
-        if st["config"] != cfg.to_dict() or st["renders"] != str(args.renders) or st["steps_total"] != args.steps:
-            raise PretrainError(f"{out} was pretrained with other settings (preset, renders or --steps); --resume continues "
-                                "it as it was made, or choose another --out")
+    if st is not None:
         model.load_state_dict(st["model"])
         opt.load_state_dict(st["optimizer"])
+        rng.bit_generator.state = st["rng"]
         step, seconds = st["step"], st["seconds"]
-    train = load_renders(args.renders, held_out=False)
-    val = load_renders(args.renders, held_out=True)
+    train = load_renders(renders, held_out=False)
+    val = load_renders(renders, held_out=True)
     print(f"renders: {frames} frames, {len(train['held'])} for training, {len(val['held'])} held out", file=sys.stderr)
-    out.mkdir(parents=True, exist_ok=True)
-    new_log = not (out / "metrics.csv").exists() or step == 0
-    fh = open(out / "metrics.csv", "w" if new_log else "a", newline="")
-    log = csv.DictWriter(fh, COLUMNS, extrasaction="ignore")
-    if new_log:
-        log.writeheader()
+    log = MetricsLog(out / "metrics.csv", COLUMNS, resumed_step=step)  # rows after the last save are dropped
 
     def save() -> None:
         enc = {k: v.detach().cpu().contiguous() for k, v in policy.encoder.state_dict().items()}
-        meta = {"format": "openmoo-pretrained-encoder", "config": cfg.to_dict(), "renders": str(args.renders), "frames": frames,
+        meta = {"format": ENCODER_FORMAT, "config": cfg.to_dict(), "renders": str(renders), "frames": frames,
                 "steps": step, "batch": args.batch, "lr": args.lr, "train_seconds": round(seconds, 1),
                 "command": "moo pretrain-encoder " + " ".join(sys.argv[2:] if sys.argv[1:2] == ["pretrain-encoder"] else sys.argv[1:]),
                 "validation": last_val}
-        write_folder(out, {ENCODER_WEIGHTS: lambda p: save_file(enc, str(p)), ENCODER_CONFIG: lambda p: p.write_text(json.dumps(meta, indent=1)),
-                           STATE: lambda p: torch.save({"model": model.state_dict(), "optimizer": opt.state_dict(), "step": step,
-                                                        "seconds": seconds, "config": cfg.to_dict(), "renders": str(args.renders),
-                                                        "steps_total": args.steps}, p)})
+        state = {"model": model.state_dict(), "optimizer": opt.state_dict(), "step": step, "seconds": seconds,
+                 "rng": rng.bit_generator.state, **settings}
+        write_folder(out, {ENCODER_WEIGHTS: lambda p: save_file(enc, str(p)),
+                           ENCODER_CONFIG: lambda p: p.write_text(json.dumps(meta, indent=1)),
+                           STATE: lambda p: torch.save(state, p)})
 
     from tqdm import tqdm
 
-    rng = np.random.default_rng([args.seed, step])
     last_val: dict = {}
     bar = tqdm(total=args.steps, initial=step, desc="pretrain", unit="step")
     t0 = time.perf_counter() - seconds
@@ -361,10 +377,9 @@ def pretrain(args: argparse.Namespace) -> Path:
                 bar.write(f"step {step}: held-out object IoU {last_val['seg_iou']:.2f}, position {last_val['pos_cm']:.2f} cm, "
                           f"top direction {last_val['up_deg']:.1f} deg, held {100 * last_val['held_acc']:.1f} %")
                 save()
-            log.writerow(row)
-            fh.flush()
+            log.write(row)
     bar.close()
-    fh.close()
+    log.close()
     return out
 
 

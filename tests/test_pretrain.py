@@ -42,9 +42,20 @@ def test_renders_carry_labels_that_agree_with_the_frames(renders):
     assert (xs.min(), ys.min(), xs.max() + 1, ys.max() + 1) == (x0, y0, x1, y1)
     # a second object's position and box exist exactly where the skill has a second role
     assert np.array_equal(~np.isnan(r["pos"][:, 1]).any(1), r["two"])
-    # a held object is in the hand: its centre is within a few centimetres of the TCP
-    if r["held"].any():
-        assert np.linalg.norm(r["pos"][r["held"], 0], axis=1).max() < 0.08
+    # the labels are the frame's own state: object 0, where the labels put it, projects onto its pixels
+    # in that frame's segmentation (the hand's position from the same frame's proprioception)
+    from openmoo.camera import project
+
+    for t in range(n):
+        u, v = project((r["proprio"][t, :3] + r["pos"][t, 0])[None])[0]
+        ys, xs = np.nonzero(r["seg"][t] == 0)
+        if len(xs) > 40:  # well in view, not hidden by the hand
+            assert xs.min() - 2 <= u <= xs.max() + 3 and ys.min() - 2 <= v <= ys.max() + 3, t
+    # a held object is in the hand (its base within a few centimetres of the TCP); one that is not is on the table
+    held = np.concatenate([np.load(p)["held"] for p in shards])
+    pos = np.concatenate([np.load(p)["pos"] for p in shards])
+    assert 0 < held.sum() < len(held)
+    assert np.linalg.norm(pos[held, 0], axis=1).max() < 0.08
 
 
 def test_seg_targets_map_object_indices_to_the_mask_s_classes():
@@ -58,6 +69,35 @@ def test_seg_targets_map_object_indices_to_the_mask_s_classes():
     assert t[1, 0, 1] == 3
 
 
+def test_a_killed_pretraining_resumes_exactly(renders, tmp_path, monkeypatch):
+    root, _ = renders
+    whole = tmp_path / "whole"
+    pt.pretrain(_args(root, whole, steps=4))
+    killed = tmp_path / "killed"
+    real, calls = pt.measure, []
+
+    def dies_at_the_second_save(*a, **kw):
+        calls.append(1)
+        if len(calls) == 2:
+            raise KeyboardInterrupt  # killed between step 4's measurement and its save: the last save is step 2's
+        return real(*a, **kw)
+
+    monkeypatch.setattr(pt, "measure", dies_at_the_second_save)
+    with pytest.raises(KeyboardInterrupt):
+        pt.pretrain(_args(root, killed, steps=4))
+    monkeypatch.setattr(pt, "measure", real)
+    assert json.loads((killed / ENCODER_CONFIG).read_text())["steps"] == 2
+    pt.pretrain(_args(root, killed, steps=4, resume=True))
+    from safetensors.torch import load_file
+
+    a, b = load_file(str(whole / ENCODER_WEIGHTS)), load_file(str(killed / ENCODER_WEIGHTS))
+    assert all(torch.equal(a[k], b[k]) for k in a)  # the same state, schedule and frames as the run never killed
+    steps = [line.split(",")[0] for line in (killed / "metrics.csv").read_text().splitlines()[1:]]
+    assert steps == ["1", "2", "3", "4"]  # rows after the last save were dropped, not written twice
+    # FiLM read no language: its language weights are still zero, so fine-tuning starts with FiLM reading none
+    assert all(not a[k].any() for k in a if k.startswith("films.") and k.endswith("proj.weight"))
+
+
 def test_pretrain_saves_an_encoder_that_train_starts_from_and_resumes(renders, tmp_path):
     root, _ = renders
     out = tmp_path / "enc"
@@ -66,7 +106,7 @@ def test_pretrain_saves_an_encoder_that_train_starts_from_and_resumes(renders, t
     assert meta["steps"] == 2 and set(meta["validation"]) == {"seg_iou", "pos_cm", "up_deg", "held_acc"}
     with pytest.raises(pt.PretrainError, match="--resume"):
         pt.pretrain(_args(root, out, steps=2))
-    with pytest.raises(pt.PretrainError, match="other settings"):
+    with pytest.raises(pt.PretrainError, match="other steps_total"):
         pt.pretrain(_args(root, out, steps=6, resume=True))  # a schedule of another length is another run
     pt.pretrain(_args(root, out, steps=2, resume=True))  # already done: nothing to add
     rows = (out / "metrics.csv").read_text().splitlines()
@@ -90,6 +130,15 @@ def test_pretrain_refuses_renders_made_otherwise_and_bad_episode_counts(renders,
         pt.render(root, episodes=4, workers=1, seed=4, every=3, progress=False, shard_size=2)
     with pytest.raises(pt.PretrainError, match="multiple of"):
         pt.render(tmp_path / "x", episodes=5, workers=1, progress=False, shard_size=2)
+    (tmp_path / "dataset").mkdir()
+    (tmp_path / "dataset" / "dataset.json").write_text("{}")
+    with pytest.raises(pt.PretrainError, match="not a render folder"):
+        pt.render(tmp_path / "dataset", episodes=4, workers=1, progress=False, shard_size=2)
+    (tmp_path / "file").write_text("")
+    with pytest.raises(pt.PretrainError, match="is a file"):
+        pt.render(tmp_path / "file", episodes=4, workers=1, progress=False, shard_size=2)
+    with pytest.raises(CheckpointError, match="no pretrained encoder"):
+        load_encoder(make_policy(preset("moo-tiny")), tmp_path / "dataset")
 
 
 def test_train_init_encoder_starts_from_it_and_a_resume_refuses_it(renders, tmp_path, capsys):

@@ -138,21 +138,25 @@ def load_encoder(policy: TokenPolicy, folder: str | Path) -> dict:
     its pretrain.json says. Refused, naming the fields that differ, when the architectures do not match."""
     from safetensors.torch import load_file
 
-    from openmoo.checkpoint import finish
+    from openmoo.checkpoint import member
 
     folder = Path(folder)
-    if folder.is_dir():
-        finish(folder)  # a save killed after it committed is completed, one killed before is discarded
-    if not (folder / ENCODER_WEIGHTS).exists() or not (folder / ENCODER_CONFIG).exists():
+    weights, config = member(folder, ENCODER_WEIGHTS), member(folder, ENCODER_CONFIG)  # read only: a save may be under way
+    if not weights.exists() or not config.exists():
         raise CheckpointError(f"{folder}: no pretrained encoder there ({ENCODER_WEIGHTS} and {ENCODER_CONFIG}, written by "
                               "`moo pretrain-encoder --out`)")
-    meta = json.loads((folder / ENCODER_CONFIG).read_text())
+    try:
+        meta = json.loads(config.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
+        raise CheckpointError(f"{config}: unreadable ({e}); pretrain the encoder again") from None
+    if not isinstance(meta, dict) or meta.get("format") != "openmoo-pretrained-encoder":
+        raise CheckpointError(f"{config}: not a pretrained encoder's record (no format 'openmoo-pretrained-encoder')")
     theirs, ours = meta.get("config", {}), policy.config.to_dict()
     wrong = [f"{f} {theirs.get(f)!r} (the policy has {ours[f]!r})" for f in ENCODER_FIELDS if theirs.get(f) != ours[f]]
     if wrong:
         raise CheckpointError(f"{folder}: the encoder was pretrained for another architecture: " + "; ".join(wrong)
                               + ". Pretrain one with the same --preset and --policy")
-    policy.encoder.load_state_dict(load_file(str(folder / ENCODER_WEIGHTS)))
+    policy.encoder.load_state_dict(load_file(str(weights)))
     return meta
 
 
