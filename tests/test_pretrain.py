@@ -148,7 +148,7 @@ def test_train_init_encoder_starts_from_it_and_a_resume_refuses_it(renders, tmp_
     data = tmp_path / "d"
     collect(data, make_plan(["pick"], "core", None, seed=2), 2, progress=False)
     out = tmp_path / "run"
-    cmd = [sys.executable, "-m", "openmoo.train", "--data", str(data), "--preset", "moo-tiny", "--steps", "1", "--batch", "2",
+    cmd = [sys.executable, "-m", "openmoo.train", "--data", str(data), "--preset", "moo-tiny", "--steps", "3", "--lr", "0.1", "--batch", "2",
            "--history", "1", "--save-every", "1", "--loader-workers", "0", "--detector", "oracle", "--init-encoder", str(enc),
            "--out", str(out)]
     subprocess.run(cmd, check=True, capture_output=True)
@@ -161,3 +161,12 @@ def test_train_init_encoder_starts_from_it_and_a_resume_refuses_it(renders, tmp_
                  "--init-encoder", str(enc), "--out", str(tmp_path / "other")]) == 2
     assert "pretrained for another architecture" in capsys.readouterr().err
     assert load_policy(out).config.history == 1
+    # the retention recipe reads the pretraining heads through both encoders and says how far each moved
+    from pathlib import Path
+
+    recipe = Path(__file__).resolve().parents[1] / "recipes" / "pretrain_retention.py"
+    r = subprocess.run([sys.executable, str(recipe), "--renders", str(root), "--encoder", str(enc), "--run", str(out),
+                        "--baseline", str(out)], capture_output=True, text=True, check=True)
+    res = json.loads(r.stdout)
+    assert set(res["pretrained"]) == set(res["fine-tuned"]) == {"seg_iou", "pos_cm", "up_deg", "held_acc"}
+    assert res["moved_from_pretrained"] > 0 and res["baseline_moved_from_random"] > 0
