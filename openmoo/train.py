@@ -92,7 +92,14 @@ def train(args: argparse.Namespace) -> Path:
     model = policy
     if world > 1:
         model = torch.nn.parallel.DistributedDataParallel(policy)
-    opt = torch.optim.AdamW(policy.parameters(), lr=args.lr, weight_decay=0.01)
+    scale = args.encoder_lr_scale if args.encoder_lr_scale is not None else 1.0
+    if scale == 1.0:
+        opt = torch.optim.AdamW(policy.parameters(), lr=args.lr, weight_decay=0.01)
+    else:  # the image encoder at its own share of the schedule's rate (the rest first: the "lr" logged is theirs)
+        named = list(policy.named_parameters())
+        opt = torch.optim.AdamW([{"params": [p for n, p in named if not n.startswith("encoder.")], "lr_scale": 1.0},
+                                 {"params": [p for n, p in named if n.startswith("encoder.")], "lr_scale": scale}],
+                                lr=args.lr, weight_decay=0.01)
     if optimizer_state is not None:
         opt.load_state_dict(optimizer_state)
 
@@ -122,7 +129,7 @@ def train(args: argparse.Namespace) -> Path:
     while step < args.steps:
         batch = {k: v.to(device) for k, v in next(it).items()}
         for g in opt.param_groups:
-            g["lr"] = lr_at(step, args.steps, args.lr)
+            g["lr"] = lr_at(step, args.steps, args.lr) * g.get("lr_scale", 1.0)
         if not policy.uses_mask:
             batch.pop("mask")
         with torch.autocast(device_type=device, dtype=torch.bfloat16, enabled=args.bf16):
@@ -219,6 +226,7 @@ def _meta(policy, step: int, args, datasets: list[Dataset], seconds: float) -> d
         "data_share": args.data_share,
         "failed_steps": args.failed_steps,
         "tall_weight": args.tall_weight or 1.0,
+        "encoder_lr_scale": args.encoder_lr_scale if args.encoder_lr_scale is not None else 1.0,
         "detector": args.detector if policy.uses_mask else None,
         "steps": step,
         "batch": args.batch,
@@ -336,6 +344,11 @@ def _check_flags(args, policy, out: Path) -> None:
         args.tall_weight = run_weight
     elif args.tall_weight != run_weight:
         wrong.append(f"--tall-weight {args.tall_weight:g} (the run has {run_weight:g})")
+    run_scale = float(policy.meta.get("encoder_lr_scale", 1.0))  # the run's optimiser groups: left out, as it was
+    if args.encoder_lr_scale is None:
+        args.encoder_lr_scale = run_scale
+    elif args.encoder_lr_scale != run_scale:
+        wrong.append(f"--encoder-lr-scale {args.encoder_lr_scale:g} (the run has {run_scale:g})")
     if wrong:
         raise TrainingError(f"{out}: --resume continues the run as it was made, but " + "; ".join(wrong)
                             + ". Leave these flags out, or start a new run with another --out")
@@ -401,6 +414,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                         "with --resume, the one the run trained with)")
     p.add_argument("--init-encoder", metavar="DIR",
                    help="start the image encoder from a pretrained one (`moo pretrain-encoder --out DIR`; same preset and policy)")
+    p.add_argument("--encoder-lr-scale", type=positive_float, metavar="S",
+                   help="the image encoder learns at S times the schedule's rate, the rest at the rate itself (default 1; "
+                        "below 1 keeps more of a pretrained encoder, --init-encoder)")
     p.add_argument("--steps", type=int, default=2000)
     p.add_argument("--batch", type=int, default=32)
     p.add_argument("--lr", type=float, default=1e-3)

@@ -258,3 +258,19 @@ def test_resuming_into_an_ensemble_folder_is_refused(data, tmp_path):
     save_ensemble([make_policy("moo-tiny"), make_policy("moo-tiny")], tmp_path / "ens")
     r = subprocess.run(_train_cmd(data, tmp_path / "ens", "--resume"), capture_output=True, text=True)
     assert r.returncode != 0 and "holds an ensemble of 2 policies" in r.stderr
+
+
+def test_encoder_lr_scale_gives_the_encoder_its_share_of_the_rate_and_a_resume_keeps_it(data, tmp_path):
+    import torch
+
+    out = tmp_path / "scaled"
+    subprocess.run(_train_cmd(data, out, "--detector", "oracle", "--encoder-lr-scale", "0.1"), check=True, capture_output=True)
+    groups = torch.load(out / "train_state.pt", weights_only=False)["optimizer"]["param_groups"]
+    assert [g["lr_scale"] for g in groups] == [1.0, 0.1]
+    assert groups[1]["lr"] == pytest.approx(0.1 * groups[0]["lr"])
+    p = load_policy(out)
+    assert len(groups[1]["params"]) == len(list(p.encoder.parameters())) and p.meta["encoder_lr_scale"] == 0.1
+    r = subprocess.run(_train_cmd(data, out, "--encoder-lr-scale", "0.5", "--resume", "--steps", "6"), capture_output=True, text=True)
+    assert r.returncode == 2 and "--encoder-lr-scale 0.5 (the run has 0.1)" in r.stderr
+    subprocess.run(_train_cmd(data, out, "--resume", "--steps", "6"), check=True, capture_output=True)  # left out: the run's 0.1
+    assert load_policy(out).meta["steps"] == 6
