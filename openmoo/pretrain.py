@@ -46,7 +46,6 @@ SEG_GRID = 16  # the segmentation target's grid
 SEG_CLASSES = 4  # background, first masked object, second masked object, any other object
 HELD_OUT_SHARDS = 1  # the last shard(s) of the render folder are validation, never trained on
 STATE = "pretrain_state.pt"
-ENCODER_FORMAT = "openmoo-pretrained-encoder"  # pretrain.json's "format" (openmoo.policy.load_encoder checks it)
 
 
 class PretrainError(ValueError):
@@ -54,20 +53,11 @@ class PretrainError(ValueError):
 
 
 # ------------------------------------------------------------------------------ renders
-def _seg_boxes(seg: np.ndarray, count: int) -> np.ndarray:
-    """(count, 4) xyxy pixel boxes of objects 0..count-1 in a segmentation image; NaN where unseen."""
-    out = np.full((count, 4), np.nan, np.float32)
-    for i in range(count):
-        ys, xs = np.nonzero(seg == i)
-        if len(xs):
-            out[i] = [xs.min(), ys.min(), xs.max() + 1, ys.max() + 1]
-    return out
-
-
 def render_shard(job: tuple[str, int, int, int, int, float]) -> dict:
     """Episodes ``shard * size ...`` of the plan, every ``every``-th frame, into ``root/shard-NNNN.npz``
     (written to a temporary name, then renamed: a killed worker leaves no half shard)."""
     from openmoo.data.collect import make_plan
+    from openmoo.detect import boxes_from_segmentation
     from openmoo.episode import ExpertAgent, run_episode
     from openmoo.sim.env import TabletopEnv
     from openmoo.sim.skills import get_skill
@@ -88,11 +78,12 @@ def render_shard(job: tuple[str, int, int, int, int, float]) -> dict:
             if step is None:
                 return
             seg = env.render_seg()
-            if not first:
-                first["boxes"] = _seg_boxes(seg, 2)
+            if not first:  # the mask's boxes, from the first frame; NaN for an unseen object or a one-object skill
+                first["boxes"] = np.full((2, 4), np.nan, np.float32)
+                for k, box in enumerate(boxes_from_segmentation(seg, list(range(roles)))):
+                    if box is not None:
+                        first["boxes"][k] = box
                 first["t"] = 0
-                if roles < 2:
-                    first["boxes"][1] = np.nan
             t = first["t"]
             first["t"] += 1
             if t % every:
@@ -214,23 +205,23 @@ class EncoderPretrainer(nn.Module):
         p = self.policy
         prep = p.mask_inputs(mask, box)
         x, _ = p._image_input(rgb, prep)
-        feats = p.encoder(x, torch.zeros(len(rgb), LANG_DIM, device=rgb.device))  # no language: FiLM is the identity
+        feats = p.encoder(x, torch.zeros(len(rgb), LANG_DIM, device=rgb.device))  # no language: FiLM applies its biases alone
         if p.config.feature_coords:
             n, _, h, w = feats.shape
             feats = torch.cat([feats, coord_channels(n, h, w, feats.device, feats.dtype)], 1)
         return feats, prep
 
     def forward(self, batch: dict) -> dict:
-        from openmoo.policy.base import gripper_xy, mask_readout
+        from openmoo.policy.base import gripper_readout, mask_readout
 
         feats, prep = self.features(batch["rgb"], batch["mask"], batch["box"])
         n, _, h, w = feats.shape
         seg = F.pixel_shuffle(self.seg(feats), 4)  # (N, SEG_CLASSES, 4h, 4w)
         if seg.shape[-1] != SEG_GRID:
             seg = F.interpolate(seg, size=(SEG_GRID, SEG_GRID), mode="bilinear", align_corners=False)
-        dot = mask_readout(prep["mask"], feats, prep["dots"])[:, 0, : feats.shape[1]]  # features at the first dot
-        xy = gripper_xy(batch["proprio"], self.policy.config.image_size)
-        at = F.grid_sample(feats, xy.to(feats.dtype)[:, None, None], align_corners=True)[:, :, 0, 0]
+        c = feats.shape[1]
+        dot = mask_readout(prep["mask"], feats, prep["dots"])[:, 0, :c]  # the features at the first dot
+        at = gripper_readout(batch["proprio"], None, feats, self.policy.config.image_size, dots=prep["dots"])[:, :c]  # ... at the gripper
         out = self.state(torch.cat([feats.mean((2, 3)), dot, at], 1))
         pos, up, held = out[:, :6].reshape(n, 2, 3), F.normalize(out[:, 6:9], dim=1), out[:, 9]
         losses = {
@@ -295,7 +286,7 @@ def pretrain(args: argparse.Namespace) -> Path:
     from safetensors.torch import save_file
 
     from openmoo.checkpoint import finish, member, write_folder
-    from openmoo.policy import ENCODER_CONFIG, ENCODER_WEIGHTS, make_policy, preset
+    from openmoo.policy import ENCODER_CONFIG, ENCODER_FORMAT, ENCODER_WEIGHTS, make_policy, preset
     from openmoo.train import MetricsLog, lr_at
 
     if args.threads:

@@ -231,7 +231,7 @@ def _meta(policy, step: int, args, datasets: list[Dataset], seconds: float) -> d
         "steps": step,
         "batch": args.batch,
         "label_sigma": args.label_sigma,
-        "init_encoder": args.init_encoder if args.init_encoder else getattr(policy, "meta", {}).get("init_encoder"),
+        "init_encoder": args.init_encoder or getattr(policy, "meta", {}).get("init_encoder"),
         "augment": args.augment,
         "train_seconds_this_run": round(seconds, 1),
         # wall-clock training time over every run that led here (--resume adds to the checkpoint's)

@@ -18,7 +18,7 @@ import torch
 from safetensors.torch import load_file
 
 from openmoo import pretrain as pt
-from openmoo.policy import PolicyConfig, load_policy, make_policy
+from openmoo.policy import ENCODER_WEIGHTS, PolicyConfig, load_policy, make_policy
 
 
 def moved(start: dict, end: dict) -> float:
@@ -43,7 +43,7 @@ def main() -> None:
     run = load_policy(args.run)
     model.policy.encoder.load_state_dict(run.encoder.state_dict())
     out["fine-tuned"] = pt.measure(model, val)
-    pre = load_file(f"{args.encoder}/encoder.safetensors")
+    pre = load_file(f"{args.encoder}/{ENCODER_WEIGHTS}")
     out["moved_from_pretrained"] = moved(pre, run.encoder.state_dict())
     if args.baseline:
         base = load_policy(args.baseline)

@@ -37,7 +37,7 @@ ALLOWED = {
     "windows": {"data", "instruction", "mask", "detect", "policy", "text"},
     "reports": set(),
     "train": {"argtypes", "checkpoint", "data", "policy", "windows", "reports", "instruction", "text"},
-    "pretrain": {"argtypes", "checkpoint", "data", "episode", "mask", "parallel", "policy", "sim", "text", "train"},
+    "pretrain": {"argtypes", "checkpoint", "data", "detect", "episode", "mask", "parallel", "policy", "sim", "text", "train"},
     "evaluate": {"catalog", "checkpoint", "episode", "reports", "sim", "policy", "parallel"},
     "spatial": {"camera"},
     "spatial_scenes": {"catalog", "sim", "freeform", "detect", "episode", "spatial"},

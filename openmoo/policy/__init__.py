@@ -127,6 +127,7 @@ def load_policy(folder: str | Path, device: str = "cpu") -> TokenPolicy:
 
 # a pretrained image encoder (`moo pretrain-encoder`, openmoo.pretrain): its weights and what it was made with
 ENCODER_WEIGHTS, ENCODER_CONFIG = "encoder.safetensors", "pretrain.json"
+ENCODER_FORMAT = "openmoo-pretrained-encoder"  # pretrain.json's "format"
 # the PolicyConfig fields that shape the encoder's weights and input: a pretrained encoder fits a policy
 # whose fields all match
 ENCODER_FIELDS = ("kind", "image_size", "downsample", "width", "depth", "stages", "max_stride", "vision_channels",
@@ -149,8 +150,8 @@ def load_encoder(policy: TokenPolicy, folder: str | Path) -> dict:
         meta = json.loads(config.read_text())
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
         raise CheckpointError(f"{config}: unreadable ({e}); pretrain the encoder again") from None
-    if not isinstance(meta, dict) or meta.get("format") != "openmoo-pretrained-encoder":
-        raise CheckpointError(f"{config}: not a pretrained encoder's record (no format 'openmoo-pretrained-encoder')")
+    if not isinstance(meta, dict) or meta.get("format") != ENCODER_FORMAT:
+        raise CheckpointError(f"{config}: not a pretrained encoder's record (no format {ENCODER_FORMAT!r})")
     theirs, ours = meta.get("config", {}), policy.config.to_dict()
     wrong = [f"{f} {theirs.get(f)!r} (the policy has {ours[f]!r})" for f in ENCODER_FIELDS if theirs.get(f) != ours[f]]
     if wrong:
