@@ -9,6 +9,11 @@ on each dataset as ``moo train`` measures its held-out episodes (``openmoo.windo
 the step's translation error against the expert's label, gripper accuracy, terminate recall), over
 all steps and per skill. The held-out demonstrations (``data/val``) show how well a policy imitates
 the expert where the expert goes; a rollout folder shows it where the policy goes.
+
+    python recipes/on_policy_error.py --policy moo --data data/onpol-moo --by-outcome
+
+``--by-outcome`` adds, for a rollout folder, the same measures over every one of its steps (not a
+sample), split by whether the rolled-out policy succeeded in the episode.
 """
 
 from __future__ import annotations
@@ -20,9 +25,14 @@ import torch
 
 from openmoo.data.format import DatasetError
 from openmoo.policy import load_named
+from openmoo.sim.skills import SKILLS
 from openmoo.windows import ValidationSet
 
-SKILLS = ("pick", "move_near", "knock_over", "place_upright", "place_into")
+
+def row(label: str, name: str, vs: ValidationSet, policy) -> str:
+    m = vs.measure(policy)
+    per_skill = " | ".join(f"{m[s + '/trans_cm']:.2f}" if s + "/trans_cm" in m else "-" for s in SKILLS)
+    return f"| {label} | {name} | {len(vs)} | {m['trans_cm']:.2f} | {per_skill} | {100 * m['grip_acc']:.1f} % | {100 * m['term_recall']:.0f} % |"
 
 
 def main() -> None:
@@ -31,6 +41,8 @@ def main() -> None:
     p.add_argument("--data", action="append", required=True, help="a moo collect or moo dagger folder (repeat)")
     p.add_argument("--detector", default="miniowl", help="the mask source, as the policies were trained")
     p.add_argument("--threads", type=int, default=2)
+    p.add_argument("--by-outcome", action="store_true",
+                   help="also every step of a rollout folder, split by whether its policy succeeded")
     args = p.parse_args()
     torch.set_num_threads(args.threads)
     policies = {}
@@ -47,10 +59,18 @@ def main() -> None:
                 vs = ValidationSet(root, policy, args.detector)
             except (DatasetError, ValueError) as e:
                 sys.exit(f"--data {root}: {e}")
-            m = vs.measure(policy)
-            per_skill = " | ".join(f"{m[s + '/trans_cm']:.2f}" if s + "/trans_cm" in m else "-" for s in SKILLS)
-            print(f"| {root} | {name} | {len(vs)} | {m['trans_cm']:.2f} | {per_skill} | {100 * m['grip_acc']:.1f} % | {100 * m['term_recall']:.0f} % |")
-
+            print(row(root, name, vs, policy))
+            if not args.by_outcome:
+                continue
+            outcome = [m.get("policy_success") for m in vs.ds.metas]
+            if None in outcome:
+                sys.exit(f"--data {root}: not a moo dagger folder (its episodes record no policy_success); --by-outcome splits rollouts only")
+            every = ValidationSet(root, policy, args.detector, max_windows=sys.maxsize)
+            pairs = every.pairs
+            for label, keep in ((f"{root}, succeeded", True), (f"{root}, failed", False)):
+                every.pairs = [(i, t) for i, t in pairs if bool(outcome[i]) == keep]
+                if every.pairs:
+                    print(row(label, name, every, policy))
 
 if __name__ == "__main__":
     main()
