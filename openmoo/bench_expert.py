@@ -25,18 +25,19 @@ def _worker_init() -> None:
     os.environ.setdefault("LP_NUM_THREADS", "1")  # llvmpipe: one render thread per worker
 
 
-def _episode(task: tuple[str, str, int, float, float, float, str]) -> dict:
+def _episode(task: tuple[str, str, int, float, float, float, str, float]) -> dict:
     from openmoo.episode import ExpertAgent, run_episode
     from openmoo.sim.env import TabletopEnv
 
-    skill, split, seed, noise, noise_near, slope, upright_yaw = task
+    skill, split, seed, noise, noise_near, slope, upright_yaw, false_close = task
     key = (skill, split)
     if key not in _ENVS:
         _ENVS[key] = TabletopEnv(skill=skill, split=split, segmentation=False)
-    r = run_episode(_ENVS[key], ExpertAgent(noise=noise, seed=seed, noise_near=noise_near, descent_slope=slope,
-                                                   upright_yaw=upright_yaw), seed)
+    agent = ExpertAgent(noise=noise, seed=seed, noise_near=noise_near, descent_slope=slope, upright_yaw=upright_yaw,
+                        false_close=false_close)
+    r = run_episode(_ENVS[key], agent, seed)
     return {"skill": skill, "split": split, "seed": seed, "success": r.success, "reason": r.reason, "target": r.targets[0],
-            "steps": r.steps, "failure": r.failure}
+            "steps": r.steps, "failure": r.failure, "false_closed": agent.false_closed}
 
 
 def step_speed(steps: int = 300, segmentation: bool = True, seed: int = 0) -> float:
@@ -69,18 +70,21 @@ def step_speed(steps: int = 300, segmentation: bool = True, seed: int = 0) -> fl
 
 
 def bench_expert(episodes: int, workers: int, skills: list[str], splits: list[str], speed_steps: int = 300,
-                 noise: float = 0.0, noise_near: float = 0.0, descent_slope: float = 3.0, upright_yaw: str = "nearest") -> dict:
+                 noise: float = 0.0, noise_near: float = 0.0, descent_slope: float = 3.0, upright_yaw: str = "nearest",
+                 false_close: float = 0.0) -> dict:
     """``noise`` / ``noise_near``: the expert's execution noise away from / near objects,
-    ``descent_slope`` its approach and ``upright_yaw`` its place-upright grasp
-    (:class:`openmoo.sim.expert.Expert`), to measure how the expert does with them."""
+    ``descent_slope`` its approach, ``upright_yaw`` its place-upright grasp and ``false_close`` its
+    share of premature closes (:class:`openmoo.sim.expert.Expert`), to measure how the expert does
+    with them."""
     from openmoo.sim.expert import Expert
 
-    Expert(noise=noise, noise_near=noise_near, descent_slope=descent_slope, upright_yaw=upright_yaw)  # a bad value fails here, before the speed runs and the workers
+    Expert(noise=noise, noise_near=noise_near, descent_slope=descent_slope, upright_yaw=upright_yaw,
+           false_close=false_close)  # a bad value fails here, before the speed runs and the workers
     speed = {
         "steps_per_s_rgb_seg": step_speed(speed_steps, segmentation=True),
         "steps_per_s_rgb": step_speed(speed_steps, segmentation=False),
     }
-    tasks = [(sk, sp, BENCH_SEED + i, noise, noise_near, descent_slope, upright_yaw) for sk in skills for sp in splits for i in range(episodes)]
+    tasks = [(sk, sp, BENCH_SEED + i, noise, noise_near, descent_slope, upright_yaw, false_close) for sk in skills for sp in splits for i in range(episodes)]
     results = []
     t0 = time.perf_counter()
     bar = tqdm(total=len(tasks), desc="expert episodes", unit="ep")
@@ -103,8 +107,10 @@ def bench_expert(episodes: int, workers: int, skills: list[str], splits: list[st
     for sk in skills:
         for sp in splits:
             rs = [r for r in results if r["skill"] == sk and r["split"] == sp]
+            closed = [r for r in rs if r["false_closed"]]
             table[f"{sk}/{sp}"] = {"success": sum(r["success"] for r in rs), "episodes": len(rs),
-                                   "mean_steps": float(np.mean([r["steps"] for r in rs]))}
+                                   "mean_steps": float(np.mean([r["steps"] for r in rs])),
+                                   "false_closed": len(closed), "false_closed_success": sum(r["success"] for r in closed)}
             for r in rs:
                 if not r["success"]:
                     failures[f"{sk}/{sp}"].append(f"seed {r['seed']} {r['target']}: {r['failure'] or r['reason']}")
@@ -116,6 +122,7 @@ def bench_expert(episodes: int, workers: int, skills: list[str], splits: list[st
         "noise": {"far": noise, "near": noise_near},
         "descent_slope": descent_slope,
         "upright_yaw": upright_yaw,
+        "false_close": false_close,
     }
 
 
@@ -129,6 +136,8 @@ def format_report(rep: dict, skills: list[str], splits: list[str]) -> str:
         *([f"descent slope: {rep['descent_slope']} m of height per m of horizontal error"]
           if rep.get("descent_slope", 3.0) != 3.0 else []),
         *([f"place-upright wrist yaw: {rep['upright_yaw']}"] if rep.get("upright_yaw", "nearest") != "nearest" else []),
+        *([f"premature closes: in a share {rep['false_close']} of episodes (cells: episodes where one happened, "
+           "and how many of those the expert still won)"] if rep.get("false_close") else []),
         "",
         "| skill | " + " | ".join(splits) + " |",
         "|---|" + "---|" * len(splits),
@@ -137,7 +146,10 @@ def format_report(rep: dict, skills: list[str], splits: list[str]) -> str:
         cells = []
         for sp in splits:
             c = rep["success"][f"{sk}/{sp}"]
-            cells.append(f"{c['success']}/{c['episodes']} ({c['success'] / max(c['episodes'], 1):.0%}), {c['mean_steps']:.1f} steps")
+            cell = f"{c['success']}/{c['episodes']} ({c['success'] / max(c['episodes'], 1):.0%}), {c['mean_steps']:.1f} steps"
+            if rep.get("false_close"):
+                cell += f", closed early in {c['false_closed']} (won {c['false_closed_success']})"
+            cells.append(cell)
         lines.append(f"| {sk} | " + " | ".join(cells) + " |")
     if rep["failures"]:
         lines.append("")

@@ -108,6 +108,8 @@ def _serve(args) -> int:
 _UPRIGHT_YAW_HELP = ("how the expert's place-upright grasp picks its wrist yaw: nearest (the default: the nearer of the two the "
                      "jaw allows) or top (the object's top always on the same side of the hand, so standing it up is always "
                      "the same quarter turn about the jaw)")
+_FALSE_CLOSE_HELP = ("share of episodes in which the executed jaw closes once too early, near the grasp point, before the "
+                     "expert would (recovery data for the jaw: the labels stay the expert's, which opens and approaches again)")
 
 
 def _check_upright_yaw(args) -> None:
@@ -123,6 +125,8 @@ def _check_noise(args) -> None:
         if not v >= 0:
             raise ValueError(f"{flag} is a standard deviation in metres, >= 0; got {v}")
     _check_upright_yaw(args)
+    if not 0.0 <= args.false_close <= 1.0:
+        raise ValueError(f"--false-close is a share of episodes, in [0, 1]; got {args.false_close}")
     from openmoo.sim.expert import DESCENT_SLOPE_RANGE
 
     lo, hi = DESCENT_SLOPE_RANGE
@@ -137,7 +141,8 @@ def _bench_expert(args) -> int:
     skills = args.skills.split(",")
     splits = args.splits.split(",")
     rep = bench_expert(args.episodes, args.workers, skills, splits, speed_steps=args.speed_steps, noise=args.noise,
-                       noise_near=args.noise_near, descent_slope=args.descent_slope, upright_yaw=args.upright_yaw)
+                       noise_near=args.noise_near, descent_slope=args.descent_slope, upright_yaw=args.upright_yaw,
+                       false_close=args.false_close)
     print(json.dumps(rep, indent=1) if args.json else format_report(rep, skills, splits))
     return 0
 
@@ -147,7 +152,8 @@ def _collect(args) -> int:
 
     _check_noise(args)
     plan = make_plan(args.skills.split(",") if args.skills else None, args.split, args.mix, seed=args.seed, noise=args.noise,
-                     noise_near=args.noise_near, descent_slope=args.descent_slope, upright_yaw=args.upright_yaw, keep_failures=args.keep_failures, image_size=args.image_size, variant=args.variant)
+                     noise_near=args.noise_near, descent_slope=args.descent_slope, upright_yaw=args.upright_yaw,
+                     false_close=args.false_close, keep_failures=args.keep_failures, image_size=args.image_size, variant=args.variant)
     command = "moo " + " ".join(sys.argv[1:]) if sys.argv[0].endswith("moo") else ""
     st = collect(args.out, plan, args.episodes, workers=args.workers, command=command, ray=args.ray)
     print(f"{args.out}: {st['episodes']} new episodes ({st['skipped']} slots skipped after {plan.max_attempts} failed attempts) "
@@ -513,6 +519,7 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--descent-slope", type=float, default=3.0, metavar="S",
                    help="the expert's height above its goal per metre of horizontal error left")
     b.add_argument("--upright-yaw", default="nearest", metavar="nearest|top", help=_UPRIGHT_YAW_HELP)
+    b.add_argument("--false-close", type=float, default=0.0, metavar="P", help=_FALSE_CLOSE_HELP)
     b.add_argument("--json", action="store_true")
     b.set_defaults(fn=_bench_expert)
 
@@ -535,6 +542,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="the expert's height above its goal per metre of horizontal error left, while approaching an "
                         "object and carrying one (a policy's height label near an object is this times its horizontal error)")
     c.add_argument("--upright-yaw", default="nearest", metavar="nearest|top", help=_UPRIGHT_YAW_HELP)
+    c.add_argument("--false-close", type=float, default=0.0, metavar="P", help=_FALSE_CLOSE_HELP)
     c.add_argument("--keep-failures", action="store_true", help="also keep failed attempts, under DIR/failures")
     c.add_argument("--image-size", type=int, default=128)
     c.add_argument("--variant", default="default")

@@ -79,11 +79,12 @@ class ExpertAgent:
     image_size = 128
 
     def __init__(self, noise: float = 0.0, seed: int | None = None, noise_near: float = 0.0, descent_slope: float | None = None,
-                 upright_yaw: str = "nearest"):
+                 upright_yaw: str = "nearest", false_close: float = 0.0):
         from openmoo.sim.expert import DESCENT_SLOPE, Expert
 
         self.expert = Expert(noise=noise, seed=seed, noise_near=noise_near,
-                             descent_slope=DESCENT_SLOPE if descent_slope is None else descent_slope, upright_yaw=upright_yaw)
+                             descent_slope=DESCENT_SLOPE if descent_slope is None else descent_slope, upright_yaw=upright_yaw,
+                             false_close=false_close)
 
     @property
     def noise(self) -> float:
@@ -100,6 +101,15 @@ class ExpertAgent:
     @property
     def upright_yaw(self) -> str:
         return self.expert.upright_yaw
+
+    @property
+    def false_close(self) -> float:
+        return self.expert.false_close
+
+    @property
+    def false_closed(self) -> bool:
+        """Whether the episode under way has had its premature close (``false_close``)."""
+        return self.expert.false_closed
 
     def begin(self, env: TabletopEnv, obs: dict) -> Grounding:
         return Grounding(list(env.episode.instruction.objects))

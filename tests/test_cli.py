@@ -63,6 +63,10 @@ def test_bench_expert_with_noise_says_so_and_refuses_a_negative_one(capsys):
     assert "--descent-slope" in capsys.readouterr().err
     assert main(args + ["--upright-yaw", "up"]) == 2
     assert "--upright-yaw is one of nearest, top" in capsys.readouterr().err
+    assert main(args + ["--false-close", "1"]) == 0
+    assert "premature closes: in a share 1.0 of episodes" in capsys.readouterr().out
+    assert main(args + ["--false-close", "-0.5"]) == 2
+    assert "--false-close is a share of episodes, in [0, 1]" in capsys.readouterr().err
 
 
 def test_detect_draws_boxes(tmp_path, capsys):

@@ -193,3 +193,17 @@ def test_upright_yaw_is_part_of_the_plan_and_of_place_upright_metas_only(tmp_pat
         assert m.get("upright_yaw") == ("top" if m["skill"] == "place_upright" else None)
     with pytest.raises(DatasetError, match="different plan"):
         collect(root, make_plan(["pick", "place_upright"], "train", None, seed=3), 4, progress=False)
+
+
+def test_false_close_is_part_of_the_plan_and_the_meta(tmp_path):
+    """A dataset without premature closes keeps the header it had before the option existed; one
+    with them records the share in the header and, in each episode, whether its jaw closed early."""
+    assert "false_close" not in make_plan(["pick"], "train", None, seed=1).comparable()
+    root = tmp_path / "fc"
+    collect(root, make_plan(["pick"], "train", None, seed=1, false_close=1.0), 2, progress=False)
+    assert json.loads((root / "dataset.json").read_text())["plan"]["false_close"] == 1.0
+    metas = [Dataset(root).episode(i).meta for i in range(2)]
+    assert all(m["false_close"] == 1.0 and isinstance(m["false_closed"], bool) for m in metas)
+    assert any(m["false_closed"] for m in metas)
+    with pytest.raises(DatasetError, match="different plan"):
+        collect(root, make_plan(["pick"], "train", None, seed=1, false_close=0.5), 2, progress=False)

@@ -125,3 +125,64 @@ def test_top_upright_yaw_makes_standing_up_the_same_turn_every_time():
         np.testing.assert_array_equal(Expert(upright_yaw="top").act(pick).action, Expert().act(pick).action)
     with pytest.raises(ValueError, match="upright_yaw"):
         Expert(upright_yaw="up")
+
+
+def _run_with_false_close(skill: str, seed: int, false_close: float = 1.0):
+    """One episode driven by ``Expert(false_close=...)``; per step (label, clean label, executed)."""
+    env = TabletopEnv(skill=skill, segmentation=False)
+    env.reset(seed=seed)
+    ex, clean = Expert(seed=seed, false_close=false_close), Expert()
+    steps = []
+    while True:
+        s = ex.act(env)
+        steps.append((s.action, clean.act(env).action, s.executed))
+        _, _, term, trunc, info = env.step({"action": s.executed, "terminate": int(s.terminate)})
+        if term or trunc:
+            return ex, steps, info
+
+
+def test_false_close_shuts_the_executed_jaw_early_and_keeps_the_labels_clean():
+    """With false_close=1 the executed jaw closes while the label still says open, before the
+    first grasp, and the expert recovers and succeeds; every label is the clean expert's label of
+    the state it was given in (the perturbation is in execution only)."""
+    closed_early, modes = 0, set()
+    for seed in (5, 6):  # one episode of each mode (FALSE_CLOSE_MODES), both recovered from
+        ex, steps, info = _run_with_false_close("pick", seed)
+        modes.add(ex._close_mode)
+        for label, clean, _ in steps:
+            np.testing.assert_array_equal(label, clean)
+        early = [i for i, (label, _, executed) in enumerate(steps) if executed[6] > 0.5 and label[6] < 0.5]
+        assert ex.false_closed and early, f"seed {seed}: no premature close"
+        closed_early += len(early)
+        assert info["success"], f"seed {seed}: {info['reason']}"
+    assert closed_early >= 4 and modes == {"high", "low"}
+
+
+def test_false_close_zero_and_knock_over_execute_the_labels():
+    """false_close=0 leaves execution alone; knock-over, whose label pushes with the jaw shut and
+    never opens it before a grasp, has no premature close to make."""
+    ex, steps, _ = _run_with_false_close("pick", 2, false_close=0.0)
+    assert not ex.false_closed and all(np.array_equal(label, executed) for label, _, executed in steps)
+    ex, steps, _ = _run_with_false_close("knock_over", 2)
+    assert not ex.false_closed and all(np.array_equal(label, executed) for label, _, executed in steps)
+
+
+def test_false_close_draws_per_episode_from_its_own_stream():
+    """The share is per episode (about half of them at 0.5), and the execution noise of a seed is the
+    same with and without false closes until the first one."""
+    env = TabletopEnv(skill="pick", segmentation=False)
+    hits = 0
+    for seed in range(12):
+        env.reset(seed=seed)
+        ex = Expert(seed=seed, false_close=0.5)
+        ex.act(env)
+        hits += int(ex._close_planned)
+    assert 2 <= hits <= 10
+    env.reset(seed=3)
+    a, b = Expert(noise=0.01, seed=3), Expert(noise=0.01, seed=3, false_close=1.0)
+    np.testing.assert_array_equal(a.act(env).executed, b.act(env).executed)  # the first step is far from the object
+
+
+def test_false_close_out_of_range_is_refused():
+    with pytest.raises(ValueError, match="false_close"):
+        Expert(false_close=1.5)

@@ -52,6 +52,7 @@ class Plan:
     noise_near: float = 0.0  # the expert's noise near objects and in contact (DART-style); 0: none there
     descent_slope: float = 3.0  # the expert's height above its goal per metre of horizontal error (Expert)
     upright_yaw: str = "nearest"  # how the expert's place-upright grasp picks its wrist yaw (Expert)
+    false_close: float = 0.0  # share of episodes whose executed jaw closes once too early (Expert); 0: none
     keep_failures: bool = False
     max_attempts: int = 5
     image_size: int = 128
@@ -83,6 +84,8 @@ class Plan:
             d.pop("descent_slope")
         if self.upright_yaw == "nearest":  # ... and before its place-upright yaw was
             d.pop("upright_yaw")
+        if not self.false_close:  # ... and before premature closes existed
+            d.pop("false_close")
         return d
 
 
@@ -198,6 +201,7 @@ def record_episode(env, agent, seed: int, options: dict | None = None) -> Episod
         **({"descent_slope": agent.descent_slope} if getattr(agent, "descent_slope", 3.0) != 3.0 else {}),
         # the one skill it changes, so the other skills' episodes read as they did before it was a choice
         **({"upright_yaw": agent.upright_yaw} if getattr(agent, "upright_yaw", "nearest") != "nearest" and r.skill == "place_upright" else {}),
+        **({"false_close": agent.false_close, "false_closed": agent.false_closed} if getattr(agent, "false_close", 0.0) else {}),
         "variant": env.variant.name,
         "detections": None,  # filled in beside the episode by the detector (detections/<name>/)
     }
@@ -230,7 +234,8 @@ def _run_slot(job: tuple[str, dict, int], files: list) -> dict:
     for attempt in range(plan.max_attempts):
         seed = plan.episode_seed(k, attempt)
         rec = record_episode(env, ExpertAgent(noise=plan.noise, seed=seed, noise_near=plan.noise_near,
-                                                descent_slope=plan.descent_slope, upright_yaw=plan.upright_yaw), seed)
+                                                descent_slope=plan.descent_slope, upright_yaw=plan.upright_yaw,
+                                                false_close=plan.false_close), seed)
         attempts += 1
         if rec.meta["success"]:
             _save_episode(Path(root), k, rec, files)

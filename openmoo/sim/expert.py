@@ -15,7 +15,8 @@ grows as the jaw closes, so it does not chatter.
         if term or trunc: break
 
 ``step.action`` is the clean label; ``step.executed`` adds optional noise for recovery data, only
-while the hand is away from every object, so the expert still succeeds.
+while the hand is away from every object, so the expert still succeeds, and optionally a premature
+close of the jaw (``false_close``): the grasps a policy misses, and the expert's way out of them.
 """
 
 from __future__ import annotations
@@ -47,6 +48,20 @@ DESCENT_SLOPE_RANGE = (0.5, 10.0)  # the slopes Expert accepts
 # so standing it up is always the same quarter turn about the jaw, and which end is the top is read
 # while the wrist turns during the approach, not at the one step the turn begins.
 UPRIGHT_YAWS = ("nearest", "top")
+# Expert(false_close=p): in a share p of episodes the executed jaw closes once too early, before the
+# first grasp, in one of FALSE_CLOSE_MODES (drawn with their weights), and then the expert takes over
+# again; the labels stay the clean ones throughout. Each mode starts when the hand comes within a
+# distance of its grasp point drawn from the mode's range (metres):
+# "high": the jaw shuts for FALSE_CLOSE_STEPS steps (drawn, inclusive) while the hand goes on as the
+#   label says: it shuts on nothing above the object (or lands shut on its top);
+# "low": the hand first goes on down past the grasp point, jaw open, FALSE_CLOSE_DROP metres per
+#   step lower than the label (or than staying put) for 1-2 steps, the first of them also shifted
+#   sideways by FALSE_CLOSE_SHIFT metres in a random direction, then the jaw shuts there for FALSE_CLOSE_STEPS steps with the hand still: the
+#   fingers jam on the object, as they do after a policy's overshoot.
+FALSE_CLOSE_MODES = {"high": (0.5, (0.04, 0.12)), "low": (0.5, (0.015, 0.06))}
+FALSE_CLOSE_STEPS = (2, 5)
+FALSE_CLOSE_DROP = (0.01, 0.025)
+FALSE_CLOSE_SHIFT = (0.01, 0.03)
 # The slope and upright yaw the running Expert.act asked for; approach(), carry() and the
 # place-upright oracle read them, so the oracles keep their (World, Start) signature.
 _SLOPE: ContextVar[float] = ContextVar("descent_slope", default=DESCENT_SLOPE)
@@ -389,10 +404,16 @@ class Expert:
     destination). A policy's height label near an object is this times its horizontal error.
     upright_yaw: how place-upright picks the wrist yaw to grasp a lying object with (UPRIGHT_YAWS):
     "nearest" (the default) or "top" (the object's top always on the same side of the hand).
+    false_close: the share of episodes in which the executed jaw closes once too early, near the
+    grasp point but before the expert would (see FALSE_CLOSE_MODES): recovery
+    data for the jaw, the states a policy's premature close leads to (fingers jammed on the object
+    below the grasp point, shut on nothing, rising empty), each labelled with the expert's way out
+    (open, rise, approach again). Only in skills whose
+    label opens the jaw before a grasp (not knock-over, which pushes with it shut).
     """
 
     def __init__(self, noise: float = 0.0, noise_clearance: float = 0.05, seed: int | None = None, noise_near: float = 0.0,
-                 descent_slope: float = DESCENT_SLOPE, upright_yaw: str = "nearest"):
+                 descent_slope: float = DESCENT_SLOPE, upright_yaw: str = "nearest", false_close: float = 0.0):
         if not (noise >= 0 and noise_near >= 0):
             raise ValueError(f"expert noise must be >= 0 metres, got noise={noise}, noise_near={noise_near}")
         lo, hi = DESCENT_SLOPE_RANGE
@@ -403,7 +424,14 @@ class Expert:
         self.noise, self.noise_clearance, self.noise_near = noise, noise_clearance, noise_near
         self.descent_slope = float(descent_slope)
         self.upright_yaw = upright_yaw
+        if not 0.0 <= false_close <= 1.0:
+            raise ValueError(f"false_close is the share of episodes with a premature close, in [0, 1]; got {false_close}")
+        self.false_close = float(false_close)
         self.rng = np.random.default_rng(seed)
+        # its own stream, so the execution noise of a seed is the same with and without false closes
+        self._close_rng = np.random.default_rng(None if seed is None else [seed, 1])
+        self._close_episode = None
+        self.false_closed = False  # whether this episode's jaw has closed too early yet
 
     def act(self, env: TabletopEnv) -> ExpertStep:
         w, ep = env.world, env.episode
@@ -424,7 +452,44 @@ class Expert:
             executed[:3] += self.rng.normal(0, std, 3)
             executed[3:6] += self.rng.normal(0, 5 * std, 3)
             executed = np.clip(executed, ACTION_LOW, ACTION_HIGH).astype(np.float32)
+        if self.false_close:
+            executed = self._premature_close(w, ep, a, executed)
         return ExpertStep(a, bool(t.terminate), executed)
+
+    def _premature_close(self, w: World, ep, label: np.ndarray, executed: np.ndarray) -> np.ndarray:
+        """``executed`` changed while a false close is under way (see ``false_close``)."""
+        if ep is not self._close_episode:  # a new episode: draw whether and how its jaw closes early
+            r = self._close_rng
+            self._close_episode, self.false_closed, self._close_phases, self._grasped = ep, False, [], False
+            self._close_planned = bool(r.random() < self.false_close)
+            modes = list(FALSE_CLOSE_MODES)
+            weights = np.array([FALSE_CLOSE_MODES[m][0] for m in modes])
+            self._close_mode = modes[int(r.choice(len(modes), p=weights / weights.sum()))]
+            self._close_dist = float(r.uniform(*FALSE_CLOSE_MODES[self._close_mode][1]))
+            shut = ["shut"] * int(r.integers(FALSE_CLOSE_STEPS[0], FALSE_CLOSE_STEPS[1] + 1))
+            self._close_plan = (["down"] * int(r.integers(1, 3)) if self._close_mode == "low" else []) + shut
+            self._close_drop = float(r.uniform(*FALSE_CLOSE_DROP))
+            angle = r.uniform(0, 2 * np.pi)
+            self._close_shift = float(r.uniform(*FALSE_CLOSE_SHIFT)) * np.array([np.cos(angle), np.sin(angle)])
+        self._grasped = self._grasped or w.is_grasped(0)
+        if not self._close_phases and self._close_planned and not self.false_closed and not self._grasped:
+            goal, _ = grasp_plan(w, 0)
+            jaw_open = w.gripper_gap > 1.6 * FINGER_OPEN
+            if label[6] < 0.5 and jaw_open and float(np.linalg.norm(goal - w.tcp_pos)) < self._close_dist:
+                self.false_closed, self._close_phases = True, list(self._close_plan)
+        if not self._close_phases:
+            return executed
+        phase = self._close_phases.pop(0)
+        out = executed.copy()
+        if phase == "down":
+            out[2], out[6] = min(float(label[2]), 0.0) - self._close_drop, 0.0
+            if self._close_phases.count("down") == self._close_plan.count("down") - 1:  # the first of them
+                out[:2] += self._close_shift
+        else:
+            out[6] = 1.0
+            if self._close_mode == "low":
+                out[:6] = 0.0
+        return np.clip(out, ACTION_LOW, ACTION_HIGH).astype(np.float32)
 
     def _far_from_objects(self, w: World) -> bool:
         tcp = w.tcp_pos
