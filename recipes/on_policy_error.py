@@ -14,15 +14,23 @@ the expert where the expert goes; a rollout folder shows it where the policy goe
 
 ``--by-outcome`` adds, for a rollout folder, the same measures over every one of its steps (not a
 sample), split by whether the rolled-out policy succeeded in the episode.
+
+    python recipes/on_policy_error.py --data data/onpol-moo --first-close
+
+``--first-close`` reads only the rollouts (no policy is run): per skill and outcome, whether the
+policy's first close of the jaw came while the expert's label still said open, and whether the
+policy ever opened the jaw again after it.
 """
 
 from __future__ import annotations
 
 import argparse
+import collections
 import sys
 
 import torch
 
+from openmoo.data import Dataset
 from openmoo.data.format import DatasetError
 from openmoo.policy import load_named
 from openmoo.sim.skills import SKILLS
@@ -37,13 +45,21 @@ def row(label: str, name: str, vs: ValidationSet, policy) -> str:
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--policy", action="append", required=True, help="a shipped name or a checkpoint folder (repeat)")
+    p.add_argument("--policy", action="append", help="a shipped name or a checkpoint folder (repeat)")
     p.add_argument("--data", action="append", required=True, help="a moo collect or moo dagger folder (repeat)")
     p.add_argument("--detector", default="miniowl", help="the mask source, as the policies were trained")
     p.add_argument("--threads", type=int, default=2)
     p.add_argument("--by-outcome", action="store_true",
                    help="also every step of a rollout folder, split by whether its policy succeeded")
+    p.add_argument("--first-close", action="store_true",
+                   help="only: when each rollout's first close of the jaw came, and whether it reopened")
     args = p.parse_args()
+    if args.first_close:
+        for root in args.data:
+            first_close_table(root)
+        return
+    if not args.policy:
+        p.error("--policy is required (unless --first-close)")
     torch.set_num_threads(args.threads)
     policies = {}
     for name in args.policy:
@@ -71,6 +87,39 @@ def main() -> None:
                 every.pairs = [(i, t) for i, t in pairs if bool(outcome[i]) == keep]
                 if every.pairs:
                     print(row(label, name, every, policy))
+
+def first_close_table(root: str) -> None:
+    """The rollouts of a moo dagger folder, by skill and outcome, by their first executed close of
+    the jaw: before the expert's label closed (premature) or not, and whether the jaw was opened
+    again afterwards."""
+    try:
+        ds = Dataset(root)
+    except DatasetError as e:
+        sys.exit(f"--data {root}: {e}")
+    counts: dict = collections.defaultdict(collections.Counter)
+    for i in range(len(ds)):
+        ep = ds.episode(i)
+        if "policy_success" not in ep.meta:
+            sys.exit(f"--data {root}: not a moo dagger folder (its episodes record no policy_success)")
+        label, executed = ep.array("action")[:, 6] > 0.5, ep.array("executed")[:, 6] > 0.5
+        c = counts[(ep.meta["skill"], bool(ep.meta["policy_success"]))]
+        c["rollouts"] += 1
+        t0 = next((t for t in range(len(executed)) if executed[t]), None)
+        if t0 is None:
+            c["never closed"] += 1
+            continue
+        c["premature" if not label[t0] else "with the expert"] += 1
+        c["reopened" if not executed[t0:].all() else "never reopened"] += 1
+    print(f"{root}: rollouts by the policy's first close of the jaw")
+    print("| skill | policy | rollouts | never closed | first close before the expert's label | with it | jaw never opened again |")
+    print("|---|---|---|---|---|---|---|")
+    for skill in SKILLS:
+        for ok in (True, False):
+            c = counts.get((skill, ok))
+            if c:
+                print(f"| {skill} | {'succeeded' if ok else 'failed'} | {c['rollouts']} | {c['never closed']} | {c['premature']} | "
+                      f"{c['with the expert']} | {c['never reopened']} |")
+
 
 if __name__ == "__main__":
     main()
