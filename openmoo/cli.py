@@ -120,7 +120,7 @@ def _check_upright_yaw(args) -> None:
 
 
 def _check_noise(args) -> None:
-    """--noise / --noise-near / --descent-slope / --upright-yaw (moo collect, moo bench-expert), before any worker starts."""
+    """--noise / --noise-near / --descent-slope / --upright-yaw / --false-close (moo collect, moo bench-expert), before any worker starts."""
     for flag, v in (("--noise", args.noise), ("--noise-near", args.noise_near)):
         if not v >= 0:
             raise ValueError(f"{flag} is a standard deviation in metres, >= 0; got {v}")

@@ -55,6 +55,8 @@ def main() -> None:
                    help="only: when each rollout's first close of the jaw came, and whether it reopened")
     args = p.parse_args()
     if args.first_close:
+        if args.policy:
+            p.error("--first-close reads the rollouts only; give no --policy")
         for root in args.data:
             first_close_table(root)
         return
@@ -88,6 +90,7 @@ def main() -> None:
                 if every.pairs:
                     print(row(label, name, every, policy))
 
+
 def first_close_table(root: str) -> None:
     """The rollouts of a moo dagger folder, by skill and outcome, by their first executed close of
     the jaw: before the expert's label closed (premature) or not, and whether the jaw was opened
@@ -101,7 +104,13 @@ def first_close_table(root: str) -> None:
         ep = ds.episode(i)
         if "policy_success" not in ep.meta:
             sys.exit(f"--data {root}: not a moo dagger folder (its episodes record no policy_success)")
-        label, executed = ep.array("action")[:, 6] > 0.5, ep.array("executed")[:, 6] > 0.5
+        if ep.meta.get("beta", 0.0):
+            sys.exit(f"--data {root}: rolled out with beta {ep.meta['beta']}: the expert executed some steps, so the "
+                     "executed jaw is not the policy's alone; --first-close reads beta-0 rounds")
+        try:
+            label, executed = ep.array("action")[:, 6] > 0.5, ep.array("executed")[:, 6] > 0.5
+        except DatasetError as e:
+            sys.exit(f"--data {root}: {e}")
         c = counts[(ep.meta["skill"], bool(ep.meta["policy_success"]))]
         c["rollouts"] += 1
         t0 = next((t for t in range(len(executed)) if executed[t]), None)

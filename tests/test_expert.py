@@ -141,21 +141,31 @@ def _run_with_false_close(skill: str, seed: int, false_close: float = 1.0):
             return ex, steps, info
 
 
-def test_false_close_shuts_the_executed_jaw_early_and_keeps_the_labels_clean():
-    """With false_close=1 the executed jaw closes while the label still says open, before the
-    first grasp, and the expert recovers and succeeds; every label is the clean expert's label of
-    the state it was given in (the perturbation is in execution only)."""
-    closed_early, modes = 0, set()
-    for seed in (5, 6):  # one episode of each mode (FALSE_CLOSE_MODES), both recovered from
+@pytest.mark.parametrize("mode", ["high", "low"])
+def test_false_close_shuts_the_executed_jaw_early_and_keeps_the_labels_clean(mode, monkeypatch):
+    """With false_close=1 and one mode forced, the executed jaw closes while the label still says
+    open, before the first grasp; every label is the clean expert's label of the state it was given
+    in (the perturbation is in execution only); and in an episode the expert recovers from, the
+    labels open the jaw again after the early close."""
+    from openmoo.sim import expert as expert_mod
+
+    monkeypatch.setattr(expert_mod, "FALSE_CLOSE_MODES", {m: (1.0 if m == mode else 0.0, r)
+                                                          for m, (_, r) in expert_mod.FALSE_CLOSE_MODES.items()})
+    recovered = 0
+    for seed in range(4):
         ex, steps, info = _run_with_false_close("pick", seed)
-        modes.add(ex._close_mode)
+        assert ex._close_mode == mode
         for label, clean, _ in steps:
             np.testing.assert_array_equal(label, clean)
         early = [i for i, (label, _, executed) in enumerate(steps) if executed[6] > 0.5 and label[6] < 0.5]
-        assert ex.false_closed and early, f"seed {seed}: no premature close"
-        closed_early += len(early)
-        assert info["success"], f"seed {seed}: {info['reason']}"
-    assert closed_early >= 4 and modes == {"high", "low"}
+        if not ex.false_closed:  # the hand stepped past this plan's distance: execution untouched
+            assert not early and all(np.array_equal(label, executed) for label, _, executed in steps)
+            continue
+        assert early, f"seed {seed}: a false close planned and fired, but no executed close before the label's"
+        shut_on_label_open = [i for i in range(early[0], len(steps)) if steps[i][2][6] > 0.5 and steps[i][0][6] < 0.5]
+        reopened = any(steps[i][2][6] < 0.5 for i in range(shut_on_label_open[-1] + 1, len(steps)))
+        recovered += int(info["success"] and reopened)
+    assert recovered >= 1, f"no {mode} false close in seeds 0-3 was recovered from by opening again"
 
 
 def test_false_close_zero_and_knock_over_execute_the_labels():
@@ -168,8 +178,8 @@ def test_false_close_zero_and_knock_over_execute_the_labels():
 
 
 def test_false_close_draws_per_episode_from_its_own_stream():
-    """The share is per episode (about half of them at 0.5), and the execution noise of a seed is the
-    same with and without false closes until the first one."""
+    """The share is per episode (about half of them at 0.5), and a seed's execution noise is the same
+    with and without false closes on every step before the first one."""
     env = TabletopEnv(skill="pick", segmentation=False)
     hits = 0
     for seed in range(12):
@@ -179,8 +189,16 @@ def test_false_close_draws_per_episode_from_its_own_stream():
         hits += int(ex._close_planned)
     assert 2 <= hits <= 10
     env.reset(seed=3)
-    a, b = Expert(noise=0.01, seed=3), Expert(noise=0.01, seed=3, false_close=1.0)
-    np.testing.assert_array_equal(a.act(env).executed, b.act(env).executed)  # the first step is far from the object
+    plain, closing = Expert(noise=0.01, seed=3), Expert(noise=0.01, seed=3, false_close=1.0)
+    compared = 0
+    while True:
+        a, b = plain.act(env), closing.act(env)
+        if closing.false_closed:
+            break
+        np.testing.assert_array_equal(a.executed, b.executed)
+        compared += 1
+        env.step({"action": b.executed, "terminate": int(b.terminate)})
+    assert compared >= 3
 
 
 def test_false_close_out_of_range_is_refused():

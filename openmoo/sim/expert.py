@@ -54,9 +54,10 @@ UPRIGHT_YAWS = ("nearest", "top")
 # distance of its grasp point drawn from the mode's range (metres):
 # "high": the jaw shuts for FALSE_CLOSE_STEPS steps (drawn, inclusive) while the hand goes on as the
 #   label says: it shuts on nothing above the object (or lands shut on its top);
-# "low": the hand first goes on down past the grasp point, jaw open, FALSE_CLOSE_DROP metres per
-#   step lower than the label (or than staying put) for 1-2 steps, the first of them also shifted
-#   sideways by FALSE_CLOSE_SHIFT metres in a random direction, then the jaw shuts there for FALSE_CLOSE_STEPS steps with the hand still: the
+# "low": the hand first goes on down, jaw open, FALSE_CLOSE_DROP metres per step lower than the label
+#   (or than staying put) for 1-2 steps, the first of them also shifted sideways by FALSE_CLOSE_SHIFT
+#   metres in a random direction (as far as the 3 cm step bound allows; the table or the object may
+#   stop it), then the jaw shuts there for FALSE_CLOSE_STEPS steps with the hand still: the
 #   fingers jam on the object, as they do after a policy's overshoot.
 FALSE_CLOSE_MODES = {"high": (0.5, (0.04, 0.12)), "low": (0.5, (0.015, 0.06))}
 FALSE_CLOSE_STEPS = (2, 5)
@@ -404,11 +405,12 @@ class Expert:
     destination). A policy's height label near an object is this times its horizontal error.
     upright_yaw: how place-upright picks the wrist yaw to grasp a lying object with (UPRIGHT_YAWS):
     "nearest" (the default) or "top" (the object's top always on the same side of the hand).
-    false_close: the share of episodes in which the executed jaw closes once too early, near the
-    grasp point but before the expert would (see FALSE_CLOSE_MODES): recovery
-    data for the jaw, the states a policy's premature close leads to (fingers jammed on the object
-    below the grasp point, shut on nothing, rising empty), each labelled with the expert's way out
-    (open, rise, approach again). Only in skills whose
+    false_close: the share of episodes planned to have the executed jaw close once too early, near
+    the grasp point but before the expert would (see FALSE_CLOSE_MODES; a plan whose trigger distance
+    the hand steps past never fires): recovery data for the jaw, the states a policy's premature
+    close leads to (shut on nothing, pinching an edge, jammed on the object), each labelled with the
+    expert's clean action there: mostly open, rise and approach again; where the jaw has shut within
+    the expert's widened tolerance around the grasp point, keep it shut (a grasp after all). Only in skills whose
     label opens the jaw before a grasp (not knock-over, which pushes with it shut).
     """
 
@@ -461,6 +463,7 @@ class Expert:
         if ep is not self._close_episode:  # a new episode: draw whether and how its jaw closes early
             r = self._close_rng
             self._close_episode, self.false_closed, self._close_phases, self._grasped = ep, False, [], False
+            self._close_step = 0  # steps of the plan taken
             self._close_planned = bool(r.random() < self.false_close)
             modes = list(FALSE_CLOSE_MODES)
             weights = np.array([FALSE_CLOSE_MODES[m][0] for m in modes])
@@ -472,18 +475,19 @@ class Expert:
             angle = r.uniform(0, 2 * np.pi)
             self._close_shift = float(r.uniform(*FALSE_CLOSE_SHIFT)) * np.array([np.cos(angle), np.sin(angle)])
         self._grasped = self._grasped or w.is_grasped(0)
-        if not self._close_phases and self._close_planned and not self.false_closed and not self._grasped:
+        waiting = not self._close_phases and self._close_planned and not self.false_closed and not self._grasped
+        if waiting and label[6] < 0.5 and w.gripper_gap > 1.6 * FINGER_OPEN:  # the label and the jaw still open
             goal, _ = grasp_plan(w, 0)
-            jaw_open = w.gripper_gap > 1.6 * FINGER_OPEN
-            if label[6] < 0.5 and jaw_open and float(np.linalg.norm(goal - w.tcp_pos)) < self._close_dist:
-                self.false_closed, self._close_phases = True, list(self._close_plan)
+            if float(np.linalg.norm(goal - w.tcp_pos)) < self._close_dist:
+                self.false_closed, self._close_phases, self._close_step = True, list(self._close_plan), 0
         if not self._close_phases:
             return executed
         phase = self._close_phases.pop(0)
+        self._close_step += 1
         out = executed.copy()
-        if phase == "down":
+        if phase == "down":  # (the step bound, 3 cm, may take some of the drop and the shift)
             out[2], out[6] = min(float(label[2]), 0.0) - self._close_drop, 0.0
-            if self._close_phases.count("down") == self._close_plan.count("down") - 1:  # the first of them
+            if self._close_step == 1:  # the first step of the plan
                 out[:2] += self._close_shift
         else:
             out[6] = 1.0
