@@ -20,6 +20,15 @@ sample), split by whether the rolled-out policy succeeded in the episode.
 ``--first-close`` reads only the rollouts (no policy is run): per skill and outcome, whether the
 policy's first close of the jaw came while the expert's label still said open, and whether the
 policy ever opened the jaw again after it.
+
+    python recipes/on_policy_error.py --data data/onpol-moo --replay pick --episodes 8
+
+``--replay SKILL`` runs the first failed rollouts of a skill (``--succeeded``: the successful ones) again in the simulator from their seeds
+and executed actions (checking that every state comes back as recorded), and prints each step where
+the policy's jaw or the expert's label is shut: the hand's horizontal distance and height from the
+expert's grasp point (cm), the jaw gap (cm), the wrist's yaw from the one the expert would close
+with (degrees; the expert closes within 9), the policy's jaw and the expert's (P / p: the policy
+shut / open; E / e: the label), and G where the object is grasped.
 """
 
 from __future__ import annotations
@@ -51,9 +60,20 @@ def main() -> None:
     p.add_argument("--threads", type=int, default=2)
     p.add_argument("--by-outcome", action="store_true",
                    help="also every step of a rollout folder, split by whether its policy succeeded")
+    p.add_argument("--replay", metavar="SKILL", help="only: replay failed rollouts of SKILL step by step (see above)")
+    p.add_argument("--episodes", type=int, default=8, help="--replay: how many rollouts")
+    p.add_argument("--succeeded", action="store_true", help="--replay: the successful rollouts instead of the failed")
     p.add_argument("--first-close", action="store_true",
                    help="only: when each rollout's first close of the jaw came, and whether it reopened")
     args = p.parse_args()
+    if args.replay:
+        if args.policy or args.first_close:
+            p.error("--replay reads the rollouts only; give no --policy or --first-close")
+        if args.replay not in SKILLS:
+            p.error(f"--replay: unknown skill {args.replay!r}; valid: {', '.join(SKILLS)}")
+        for root in args.data:
+            replay_rollouts(root, args.replay, args.episodes, failed=not args.succeeded)
+        return
     if args.first_close:
         if args.policy:
             p.error("--first-close reads the rollouts only; give no --policy")
@@ -128,6 +148,65 @@ def first_close_table(root: str) -> None:
             if c:
                 print(f"| {skill} | {'succeeded' if ok else 'failed'} | {c['rollouts']} | {c['never closed']} | {c['premature']} | "
                       f"{c['with the expert']} | {c['never reopened']} |")
+
+
+def replay_rollouts(root: str, skill: str, episodes: int, failed: bool = True) -> None:
+    """The first ``episodes`` failed (or successful) rollouts of ``skill`` in a beta-0 moo dagger
+    folder, run again from their seeds and executed actions, with the steps where a jaw is shut."""
+    import numpy as np
+
+    from openmoo.sim.env import TabletopEnv
+    from openmoo.sim.expert import grasp_plan, hand_yaw, jaw_yaw
+    from openmoo.sim.geometry import wrap_angle
+
+    try:
+        ds = Dataset(root)
+    except DatasetError as e:
+        sys.exit(f"--data {root}: {e}")
+    envs: dict = {}
+    shown, first_yaws = 0, []
+    for i in range(len(ds)):
+        ep = ds.episode(i)
+        m = ep.meta
+        if "policy_success" not in m or m.get("beta", 0.0):
+            sys.exit(f"--data {root}: --replay reads beta-0 moo dagger folders (its episodes record policy_success)")
+        if m["skill"] != skill or bool(m["policy_success"]) == failed:
+            continue
+        key = (m["skill"], m["split"], m.get("variant", "default"))
+        if key not in envs:
+            envs[key] = TabletopEnv(skill=m["skill"], split=m["split"], variant=key[2], segmentation=False)
+        env = envs[key]
+        env.reset(seed=m["seed"])
+        label, executed, proprio = ep.array("action"), ep.array("executed"), ep.array("proprio")
+        cells, first_yaw = [], None
+        for t in range(len(executed)):
+            w = env.world
+            if not np.allclose(env.proprio(), proprio[t], atol=1e-4):
+                sys.exit(f"--data {root}: episode {i} does not replay (step {t}); the simulator differs from the recording's")
+            if executed[t, 6] > 0.5 or label[t, 6] > 0.5:
+                goal, jaw = grasp_plan(w, 0)
+                tcp = w.tcp_pos
+                yaw = np.degrees(abs(wrap_angle(jaw_yaw(w, jaw) - hand_yaw(w), np.pi)))
+                if first_yaw is None and executed[t, 6] > 0.5:
+                    first_yaw = yaw
+                cells.append(f"t{t}: {100 * np.linalg.norm(goal[:2] - tcp[:2]):.1f} / {100 * (tcp[2] - goal[2]):+.1f} / "
+                             f"{100 * w.gripper_gap:.1f} / {yaw:.0f} {'P' if executed[t, 6] > 0.5 else 'p'}"
+                             f"{'E' if label[t, 6] > 0.5 else 'e'}{' G' if w.is_grasped(0) else ''}")
+            env.step({"action": executed[t], "terminate": 0})
+        print(f"episode {i} ({m['split']}, {m['instruction']!r}): {m['reason']}")
+        print("  " + "; ".join(cells[:16]) + (" ..." if len(cells) > 16 else ""))
+        shown += 1
+        if first_yaw is not None:
+            first_yaws.append(first_yaw)
+        if shown >= episodes:
+            break
+    outcome = "failed" if failed else "successful"
+    if not shown:
+        print(f"{root}: no {outcome} {skill} rollouts")
+        return
+    off = sum(y > 9 for y in first_yaws)
+    print(f"{root}: {shown} {outcome} {skill} rollouts replayed; at the policy's first close the wrist was more than "
+          f"9 deg from the expert's closing yaw in {off} of the {len(first_yaws)} that closed")
 
 
 if __name__ == "__main__":
