@@ -97,3 +97,35 @@ def test_bad_beta_or_policy_is_a_clear_error(setup, tmp_path, capsys):
     assert "neither a shipped policy" in capsys.readouterr().err and not (tmp_path / "x").exists()
     assert main(["dagger", "--policy", str(ckpt), "--beta", "1.5", "--out", str(tmp_path / "y"), "--episodes", "1"]) == 2
     assert "--beta" in capsys.readouterr().err and not (tmp_path / "y").exists()
+
+
+def test_on_policy_recipe_reads_a_round_by_first_close_and_replays_it(setup, tmp_path):
+    """recipes/on_policy_error.py --first-close counts every rollout once, by skill and outcome;
+    --replay runs the failed ones again from their seeds (the states must come back as recorded);
+    an expert dataset is refused by name."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    _, ckpt, demos = setup
+    out = tmp_path / "round"
+    assert main(["dagger", "--policy", str(ckpt), "--out", str(out), "--episodes", "2", "--skills", "pick", "--split", "core",
+                 "--detector", "oracle", "--seed", "9"]) == 0
+    recipe = Path(__file__).resolve().parents[1] / "recipes" / "on_policy_error.py"
+
+    def run(*args):
+        return subprocess.run([sys.executable, str(recipe), *args], capture_output=True, text=True, timeout=300)
+
+    r = run("--data", str(out), "--first-close")
+    assert r.returncode == 0, r.stderr
+    rows = [line.split(" | ") for line in r.stdout.splitlines() if line.startswith("| pick |")]
+    assert sum(int(row[2]) for row in rows) == 2
+    failed = sum(not Dataset(out).episode(i).meta["policy_success"] for i in range(2))
+    r = run("--data", str(out), "--replay", "pick", "--episodes", "2")
+    assert r.returncode == 0, r.stderr
+    if failed:
+        assert f"{failed} failed pick rollouts replayed" in r.stdout
+    else:
+        assert "no failed pick rollouts" in r.stdout
+    r = run("--data", str(demos), "--first-close")
+    assert r.returncode != 0 and "not a moo dagger folder" in r.stderr
