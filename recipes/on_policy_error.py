@@ -28,7 +28,9 @@ and executed actions (checking that every state comes back as recorded), and pri
 the policy's jaw or the expert's label is shut: the hand's horizontal distance and height from the
 expert's grasp point (cm), the jaw gap (cm), the wrist's yaw from the one the expert would close
 with (degrees; the expert closes within 9), the policy's jaw and the expert's (P / p: the policy
-shut / open; E / e: the label), and G where the object is grasped.
+shut / open; E / e: the label), and G where the object is grasped. A summary follows: how often the
+wrist was off by more than 9 degrees at the first close, and, for objects with a jaw axis (the
+others accept any yaw), the median yaw error at the start and at the first close.
 """
 
 from __future__ import annotations
@@ -164,7 +166,7 @@ def replay_rollouts(root: str, skill: str, episodes: int, failed: bool = True) -
     except DatasetError as e:
         sys.exit(f"--data {root}: {e}")
     envs: dict = {}
-    shown, first_yaws = 0, []
+    shown, first_yaws, axis_turns = 0, [], []  # axis_turns: (yaw at the start, at the first close), objects with a jaw axis
     for i in range(len(ds)):
         ep = ds.episode(i)
         m = ep.meta
@@ -179,6 +181,8 @@ def replay_rollouts(root: str, skill: str, episodes: int, failed: bool = True) -
         env.reset(seed=m["seed"])
         label, executed, proprio = ep.array("action"), ep.array("executed"), ep.array("proprio")
         cells, first_yaw = [], None
+        _, jaw0 = grasp_plan(env.world, 0)
+        start_yaw = None if jaw0 is None else np.degrees(abs(wrap_angle(jaw_yaw(env.world, jaw0) - hand_yaw(env.world), np.pi)))
         for t in range(len(executed)):
             w = env.world
             if not np.allclose(env.proprio(), proprio[t], atol=1e-4):
@@ -189,6 +193,8 @@ def replay_rollouts(root: str, skill: str, episodes: int, failed: bool = True) -
                 yaw = np.degrees(abs(wrap_angle(jaw_yaw(w, jaw) - hand_yaw(w), np.pi)))
                 if first_yaw is None and executed[t, 6] > 0.5:
                     first_yaw = yaw
+                    if start_yaw is not None and jaw is not None:
+                        axis_turns.append((start_yaw, yaw))
                 cells.append(f"t{t}: {100 * np.linalg.norm(goal[:2] - tcp[:2]):.1f} / {100 * (tcp[2] - goal[2]):+.1f} / "
                              f"{100 * w.gripper_gap:.1f} / {yaw:.0f} {'P' if executed[t, 6] > 0.5 else 'p'}"
                              f"{'E' if label[t, 6] > 0.5 else 'e'}{' G' if w.is_grasped(0) else ''}")
@@ -207,6 +213,10 @@ def replay_rollouts(root: str, skill: str, episodes: int, failed: bool = True) -
     off = sum(y > 9 for y in first_yaws)
     print(f"{root}: {shown} {outcome} {skill} rollouts replayed; at the policy's first close the wrist was more than "
           f"9 deg from the expert's closing yaw in {off} of the {len(first_yaws)} that closed")
+    if axis_turns:
+        start, close = np.array(axis_turns).T
+        print(f"  objects with a jaw axis ({len(axis_turns)}): wrist from the expert's closing yaw, median {np.median(start):.0f} deg "
+              f"at the start, {np.median(close):.0f} at the first close; turned towards it in {int((close < start).sum())}")
 
 
 if __name__ == "__main__":
