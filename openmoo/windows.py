@@ -14,6 +14,8 @@ expert's label at every step of episodes it never trained on. Per skill and over
     grip_acc     share of steps whose jaw command (open / closed) matches the label's
     term_acc     share of steps whose terminate token matches the label's
     term_recall  share of the labels' terminate steps the policy also ends on
+    yaw_turn_acc share of the steps whose label turns the wrist (yaw) by more than 2 degrees on which
+                 the policy turns it the same way
     goal_cm      (policies with the auxiliary goal head) mean distance between its predicted and the
                  labelled goal (goal_targets), centimetres
 """
@@ -31,7 +33,8 @@ from openmoo.data.dataset import Dataset, window_indices
 from openmoo.instruction import parse
 from openmoo.mask import NO_MASK, VALUES, ObjectNotFound, box_sizes, render_mask
 
-METRICS = ("trans_cm", "trans_rel", "rot_deg", "grip_acc", "term_acc", "term_recall")
+METRICS = ("trans_cm", "trans_rel", "rot_deg", "grip_acc", "term_acc", "term_recall", "yaw_turn_acc")
+YAW_TURN_MIN = np.radians(2.0)  # yaw_turn_acc counts the steps whose label turns the wrist by more than this
 
 
 # ------------------------------------------------------------------------------ masks
@@ -327,6 +330,8 @@ def step_metrics(pred: np.ndarray, pred_term: np.ndarray, label: np.ndarray, lab
     grip = (pred[:, 6] > 0.5) == (label[:, 6] > 0.5)
     term_ok = pred_term.astype(bool) == label_term.astype(bool)
     ends = label_term.astype(bool)
+    turning = np.abs(label[:, 5]) > YAW_TURN_MIN
+    same_turn = np.sign(pred[:, 5]) == np.sign(label[:, 5])
     for name in ["all", *sorted(set(skills.tolist()))]:
         sel = np.ones(len(skills), bool) if name == "all" else skills == name
         prefix = "" if name == "all" else f"{name}/"
@@ -336,4 +341,5 @@ def step_metrics(pred: np.ndarray, pred_term: np.ndarray, label: np.ndarray, lab
         out[prefix + "grip_acc"] = float(grip[sel].mean())
         out[prefix + "term_acc"] = float(term_ok[sel].mean())
         out[prefix + "term_recall"] = float(pred_term[sel & ends].astype(bool).mean()) if (sel & ends).any() else float("nan")
+        out[prefix + "yaw_turn_acc"] = float(same_turn[sel & turning].mean()) if (sel & turning).any() else float("nan")
     return out

@@ -51,7 +51,10 @@ from openmoo.windows import ValidationSet
 def row(label: str, name: str, vs: ValidationSet, policy) -> str:
     m = vs.measure(policy)
     per_skill = " | ".join(f"{m[s + '/trans_cm']:.2f}" if s + "/trans_cm" in m else "-" for s in SKILLS)
-    return f"| {label} | {name} | {len(vs)} | {m['trans_cm']:.2f} | {per_skill} | {100 * m['grip_acc']:.1f} % | {100 * m['term_recall']:.0f} % |"
+    turn = m.get("pick/yaw_turn_acc", float("nan"))
+    turn = "-" if turn != turn else f"{100 * turn:.0f} %"  # nan: no pick step turns the wrist
+    return (f"| {label} | {name} | {len(vs)} | {m['trans_cm']:.2f} | {per_skill} | {100 * m['grip_acc']:.1f} % | "
+            f"{100 * m['term_recall']:.0f} % | {turn} |")
 
 
 def main() -> None:
@@ -91,8 +94,9 @@ def main() -> None:
             policies[name] = load_named(name).eval()
         except (FileNotFoundError, ValueError) as e:
             sys.exit(f"--policy {name}: {e}")
-    print("| dataset | policy | steps | translation error (cm, all) | " + " | ".join(SKILLS) + " | gripper | terminate recall |")
-    print("|---|---|---|---|" + "---|" * len(SKILLS) + "---|---|")
+    print("| dataset | policy | steps | translation error (cm, all) | " + " | ".join(SKILLS)
+          + " | gripper | terminate recall | pick: wrist turned the label's way |")
+    print("|---|---|---|---|" + "---|" * len(SKILLS) + "---|---|---|")
     for root in args.data:
         for name, policy in policies.items():
             try:

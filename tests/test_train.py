@@ -211,6 +211,11 @@ def test_step_metrics_of_a_known_prediction():
     assert m["pick/trans_cm"] == pytest.approx(0.5) and m["knock_over/trans_cm"] == pytest.approx(0)
     assert m["grip_acc"] == 0.75 and m["knock_over/grip_acc"] == 0.5 and m["term_acc"] == 0.75
     assert m["term_recall"] == 0 and np.isnan(m["pick/term_recall"])  # pick's steps hold no terminate label
+    assert np.isnan(m["yaw_turn_acc"])  # no label turns the wrist
+    label[:, 5], pred[:, 5] = [0.1, -0.1, 0.01, 0.1], [0.05, 0.05, -0.2, 0.0]
+    m = step_metrics(pred, np.array([0, 0, 0, 0]), label, np.array([0, 0, 0, 1]), ["pick", "pick", "knock_over", "knock_over"])
+    # turning steps: 0 (same way), 1 (the other way), 3 (not turned); step 2's label turns under 2 degrees
+    assert m["yaw_turn_acc"] == pytest.approx(1 / 3) and m["pick/yaw_turn_acc"] == 0.5 and m["knock_over/yaw_turn_acc"] == 0
 
 
 def test_goal_targets_point_at_the_hand_where_the_jaw_command_next_changes(data):
