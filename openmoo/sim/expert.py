@@ -433,7 +433,7 @@ class Expert:
         # its own stream, so the execution noise of a seed is the same with and without false closes
         self._close_rng = np.random.default_rng(None if seed is None else [seed, 1])
         self._close_episode = None
-        self.false_closed = False  # whether this episode's jaw has closed too early yet
+        self._close_at = None  # the next step of this episode's false close plan; None: not begun
 
     def act(self, env: TabletopEnv) -> ExpertStep:
         w, ep = env.world, env.episode
@@ -458,12 +458,16 @@ class Expert:
             executed = self._premature_close(w, ep, a, executed)
         return ExpertStep(a, bool(t.terminate), executed)
 
+    @property
+    def false_closed(self) -> bool:
+        """Whether the episode under way has had its premature close (``false_close``)."""
+        return self._close_at is not None
+
     def _premature_close(self, w: World, ep, label: np.ndarray, executed: np.ndarray) -> np.ndarray:
         """``executed`` changed while a false close is under way (see ``false_close``)."""
         if ep is not self._close_episode:  # a new episode: draw whether and how its jaw closes early
             r = self._close_rng
-            self._close_episode, self.false_closed, self._close_phases, self._grasped = ep, False, [], False
-            self._close_step = 0  # steps of the plan taken
+            self._close_episode, self._close_at, self._grasped = ep, None, False
             self._close_planned = bool(r.random() < self.false_close)
             modes = list(FALSE_CLOSE_MODES)
             weights = np.array([FALSE_CLOSE_MODES[m][0] for m in modes])
@@ -475,19 +479,19 @@ class Expert:
             angle = r.uniform(0, 2 * np.pi)
             self._close_shift = float(r.uniform(*FALSE_CLOSE_SHIFT)) * np.array([np.cos(angle), np.sin(angle)])
         self._grasped = self._grasped or w.is_grasped(0)
-        waiting = not self._close_phases and self._close_planned and not self.false_closed and not self._grasped
+        waiting = self._close_planned and self._close_at is None and not self._grasped
         if waiting and label[6] < 0.5 and w.gripper_gap > 1.6 * FINGER_OPEN:  # the label and the jaw still open
             goal, _ = grasp_plan(w, 0)
             if float(np.linalg.norm(goal - w.tcp_pos)) < self._close_dist:
-                self.false_closed, self._close_phases, self._close_step = True, list(self._close_plan), 0
-        if not self._close_phases:
+                self._close_at = 0
+        if self._close_at is None or self._close_at == len(self._close_plan):
             return executed
-        phase = self._close_phases.pop(0)
-        self._close_step += 1
+        phase, first = self._close_plan[self._close_at], self._close_at == 0
+        self._close_at += 1
         out = executed.copy()
         if phase == "down":  # (the step bound, 3 cm, may take some of the drop and the shift)
             out[2], out[6] = min(float(label[2]), 0.0) - self._close_drop, 0.0
-            if self._close_step == 1:  # the first step of the plan
+            if first:
                 out[:2] += self._close_shift
         else:
             out[6] = 1.0
