@@ -165,6 +165,9 @@ def replay_rollouts(root: str, skill: str, episodes: int, failed: bool = True) -
     from openmoo.sim.expert import grasp_plan, hand_yaw, jaw_yaw
     from openmoo.sim.geometry import wrap_angle
 
+    def yaw_off(w, jaw) -> float:  # degrees between the wrist and the yaw the expert closes with
+        return float(np.degrees(abs(wrap_angle(jaw_yaw(w, jaw) - hand_yaw(w), np.pi))))
+
     try:
         ds = Dataset(root)
     except DatasetError as e:
@@ -186,7 +189,7 @@ def replay_rollouts(root: str, skill: str, episodes: int, failed: bool = True) -
         label, executed, proprio = ep.array("action"), ep.array("executed"), ep.array("proprio")
         cells, first_yaw = [], None
         _, jaw0 = grasp_plan(env.world, 0)
-        start_yaw = None if jaw0 is None else np.degrees(abs(wrap_angle(jaw_yaw(env.world, jaw0) - hand_yaw(env.world), np.pi)))
+        start_yaw = None if jaw0 is None else yaw_off(env.world, jaw0)
         for t in range(len(executed)):
             w = env.world
             if not np.allclose(env.proprio(), proprio[t], atol=1e-4):
@@ -194,7 +197,7 @@ def replay_rollouts(root: str, skill: str, episodes: int, failed: bool = True) -
             if executed[t, 6] > 0.5 or label[t, 6] > 0.5:
                 goal, jaw = grasp_plan(w, 0)
                 tcp = w.tcp_pos
-                yaw = np.degrees(abs(wrap_angle(jaw_yaw(w, jaw) - hand_yaw(w), np.pi)))
+                yaw = yaw_off(w, jaw)
                 if first_yaw is None and executed[t, 6] > 0.5:
                     first_yaw = yaw
                     if start_yaw is not None and jaw is not None:
