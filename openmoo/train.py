@@ -251,7 +251,7 @@ STATE = "train_state.pt"
 DEFAULT_DETECTOR = "miniowl"  # the masks of a new run that names no --detector
 # the flags that define the model; on --resume they must agree with the checkpoint (or be left out)
 MODEL_FLAGS = {"policy": "moo", "preset": "moo-cpu", "history": 6, "gripper_token": False, "chunk": 1, "proprio_bands": 0,
-               "gripper_crop": 0, "aux_goal": 0.0, "box_tokens": False, "lift_tokens": False}
+               "gripper_crop": 0, "object_crop": 0, "aux_goal": 0.0, "box_tokens": False, "lift_tokens": False}
 
 
 def _start(args, out: Path, device: str):
@@ -276,7 +276,7 @@ def _start(args, out: Path, device: str):
             args.detector = DEFAULT_DETECTOR
         policy = make_policy(preset(args.preset, args.policy, history=args.history, gripper_token=args.gripper_token,
                                     chunk=args.chunk, proprio_bands=args.proprio_bands,
-                                    gripper_crop=args.gripper_crop, aux_goal=args.aux_goal, box_tokens=args.box_tokens,
+                                    gripper_crop=args.gripper_crop, object_crop=args.object_crop, aux_goal=args.aux_goal, box_tokens=args.box_tokens,
                                     lift_tokens=args.lift_tokens))
         if args.init_encoder:
             load_encoder(policy, args.init_encoder)
@@ -323,6 +323,8 @@ def _check_flags(args, policy, out: Path) -> None:
         wrong.append(f"--proprio-bands {given['proprio_bands']} (the run has {cfg.proprio_bands})")
     if given.get("gripper_crop", cfg.gripper_crop) != cfg.gripper_crop:
         wrong.append(f"--gripper-crop {given['gripper_crop']} (the run has {cfg.gripper_crop})")
+    if given.get("object_crop", cfg.object_crop) != cfg.object_crop:
+        wrong.append(f"--object-crop {given['object_crop']} (the run has {cfg.object_crop})")
     if given.get("aux_goal", cfg.aux_goal) != cfg.aux_goal:
         wrong.append(f"--aux-goal {given['aux_goal']} (the run has {cfg.aux_goal})")
     if given.get("box_tokens") and not cfg.box_tokens:
@@ -330,7 +332,7 @@ def _check_flags(args, policy, out: Path) -> None:
     if given.get("lift_tokens") and not cfg.lift_tokens:
         wrong.append("--lift-tokens (the run has none)")
     arch = {"history": cfg.history, "gripper_token": cfg.gripper_token, "chunk": cfg.chunk, "proprio_bands": cfg.proprio_bands,
-            "gripper_crop": cfg.gripper_crop, "aux_goal": cfg.aux_goal, "box_tokens": cfg.box_tokens,
+            "gripper_crop": cfg.gripper_crop, "object_crop": cfg.object_crop, "aux_goal": cfg.aux_goal, "box_tokens": cfg.box_tokens,
             "lift_tokens": cfg.lift_tokens}  # the config's model flags
     if "preset" in given and preset(given["preset"], cfg.kind, **arch).to_dict() != cfg.to_dict():
         wrong.append(f"--preset {given['preset']} (the run's architecture differs from it)")
@@ -398,6 +400,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--gripper-crop", type=non_negative_int, metavar="PIXELS",
                    help="add a token from a PIXELS x PIXELS crop of the full-resolution frame around the gripper, a multiple "
                         "of 8 (default 0: none; PolicyConfig.gripper_crop)")
+    p.add_argument("--object-crop", type=non_negative_int, metavar="PIXELS",
+                   help="MOO: add a token from a PIXELS x PIXELS crop of the full-resolution frame around the first "
+                        "object's mask dot, a multiple of 8 (default 0: none; PolicyConfig.object_crop)")
     p.add_argument("--aux-goal", type=non_negative_float, metavar="WEIGHT",
                    help="train an auxiliary target with this loss weight: where the hand will be at the next jaw change (the "
                         "grasp or release point), relative to it, in cm (default 0: none; PolicyConfig.aux_goal)")

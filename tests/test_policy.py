@@ -378,6 +378,35 @@ def test_gripper_crop_reads_full_resolution_pixels_around_the_gripper():
     assert PolicyConfig().gripper_crop == 0
 
 
+def test_object_crop_is_centred_on_the_first_objects_dot():
+    """MOO's object crop token reads the full-resolution frame and mask around the 1.0 dot (not
+    the 0.5 one), acts the same cached and uncached, trains, and is refused where there are no dots."""
+    cfg = tiny("moo", object_crop=8)
+    pol = make_policy(cfg).eval()
+    assert pol.frame_tokens == make_policy(tiny("moo")).frame_tokens + 1
+    seen = []
+    pol.object_crop_encoder.register_forward_hook(lambda mod, inp, out: seen.append(inp[0]))
+    m = _mask(cfg, 10, 20)
+    m[25, 5] = 0.5
+    pol.reset("move red soda can near green apple", m, lang=LANG)
+    obs = _episode(cfg, 3)
+    for k, o in enumerate(obs):
+        np.testing.assert_array_equal(pol.act(o)[0], pol.act_uncached(obs[: k + 1])[0])
+    crop = seen[0][0]  # (RGB + mask, 8, 8), an even crop centred between pixels: the dot's pixel is at row/column 3.5
+    assert crop.shape == (4, 8, 8)
+    rgb = torch.as_tensor(obs[0]["rgb"]).permute(2, 0, 1).float() / 255.0
+    rgb = (rgb - pol.rgb_mean[0]) / pol.rgb_std[0]
+    expected = (rgb[:, 6:14, 16:24] + rgb[:, 6:14, 17:25] + rgb[:, 7:15, 16:24] + rgb[:, 7:15, 17:25]) / 4
+    torch.testing.assert_close(crop[:3], expected, atol=1e-4, rtol=1e-4)
+    assert float(crop[3].max()) == 1.0 and float(crop[3].min()) == 0.0  # the dilated 1.0 dot, not the 0.5 one
+    assert torch.isfinite(pol.train()(batch(cfg))["loss"])
+    with pytest.raises(ValueError, match="object_crop"):
+        make_policy(tiny("rt1", object_crop=8))
+    with pytest.raises(ValueError, match="object_crop"):
+        tiny("moo", object_crop=12)
+    assert PolicyConfig().object_crop == 0
+
+
 def test_box_tokens_read_the_box_sizes_cached_and_in_training():
     """MOO with box_tokens: the dot tokens read the boxes' sizes (different sizes, different
     actions), acting without them is a clear error, the cached step equals the uncached one, and a

@@ -26,9 +26,9 @@ def _train_cmd(data, out, *extra):
 @pytest.mark.parametrize("kind", ["moo", "rt1", "vima_like"])
 def test_train_writes_checkpoint_metrics_and_resumes(data, tmp_path, kind):
     out = tmp_path / kind
-    # MOO also with action chunking, Fourier proprio, the gripper crop, the auxiliary goal, the box sizes and lifts
-    chunk = ["--chunk", "2", "--proprio-bands", "2", "--gripper-crop", "16", "--aux-goal", "0.1", "--box-tokens",
-             "--lift-tokens"] if kind == "moo" else []
+    # MOO also with action chunking, Fourier proprio, the gripper and object crops, the auxiliary goal, the box sizes and lifts
+    chunk = ["--chunk", "2", "--proprio-bands", "2", "--gripper-crop", "16", "--object-crop", "16", "--aux-goal", "0.1",
+             "--box-tokens", "--lift-tokens"] if kind == "moo" else []
     chunk += ["--val-data", str(data), "--val-every", "2"] if kind != "rt1" else []  # teacher-forced validation at steps 2 and 4
     subprocess.run(_train_cmd(data, out, "--policy", kind, "--augment", "--detector", "oracle", *chunk), check=True, capture_output=True)
     meta = json.loads((out / "config.json").read_text())
@@ -38,6 +38,7 @@ def test_train_writes_checkpoint_metrics_and_resumes(data, tmp_path, kind):
     p = load_policy(out)
     assert p.config.history == 2 and p.config.chunk == (2 if kind == "moo" else 1)
     assert p.config.proprio_bands == (2 if kind == "moo" else 0) and p.config.gripper_crop == (16 if kind == "moo" else 0)
+    assert p.config.object_crop == (16 if kind == "moo" else 0)
     assert p.config.aux_goal == (0.1 if kind == "moo" else 0) and (p.goal_head is not None) == (kind == "moo")
     assert p.config.box_tokens == p.config.lift_tokens == p.reads_boxes == (kind == "moo")
     assert all(float(r["goal_loss"]) > 0 for r in rows) if kind == "moo" else "goal_loss" not in rows[0]
@@ -52,9 +53,9 @@ def test_train_writes_checkpoint_metrics_and_resumes(data, tmp_path, kind):
             assert all(float(r[k]) > 0 for k in goal) if kind == "moo" else not set(goal) & set(r)
     if kind == "moo":  # a model flag that contradicts the run is refused on --resume, naming it
         r = subprocess.run(_train_cmd(data, out, "--resume", "--detector", "oracle", "--proprio-bands", "3", "--gripper-crop", "8",
-                                      "--aux-goal", "0.5"), capture_output=True, text=True)
+                                      "--aux-goal", "0.5", "--object-crop", "8"), capture_output=True, text=True)
         assert r.returncode != 0 and "--proprio-bands 3 (the run has 2)" in r.stderr and "--gripper-crop 8 (the run has 16)" in r.stderr
-        assert "--aux-goal 0.5 (the run has 0.1)" in r.stderr
+        assert "--aux-goal 0.5 (the run has 0.1)" in r.stderr and "--object-crop 8 (the run has 16)" in r.stderr
     subprocess.run(_train_cmd(data, out, "--policy", kind, "--resume", "--detector", "oracle") + ["--steps", "6"], check=True, capture_output=True)
     resumed = json.loads((out / "config.json").read_text())
     assert resumed["steps"] == 6 and resumed["train_seconds"] > meta["train_seconds"] >= meta["train_seconds_this_run"]

@@ -61,6 +61,11 @@ class PolicyConfig:
     # full-resolution frame (and mask) centred on the gripper's projected pixel: the encoder sees the
     # frame at image_size / downsample, where a centimetre is about a pixel (see crop_at)
     gripper_crop: int = 0
+    # MOO: > 0: one more token per frame, the same kind of CNN over an object_crop x object_crop
+    # pixel crop of the full-resolution frame (and mask) centred on the first object's mask dot: the
+    # object's outline (which way it lies, where its jaw axis is) at twice the encoder's resolution
+    # (needs mask_tokens' dots: the crop follows the detection, not the object, once it moves)
+    object_crop: int = 0
     mask_dilation: int = 5  # the mask's dots are max-pooled to this size before the first conv
     # the encoder's last feature map gets pixel-coordinate channels before TokenLearner, so tokens
     # carry where they looked (all kinds)
@@ -108,6 +113,10 @@ class PolicyConfig:
             raise ValueError(f"chunk must be >= 1 and ensemble_decay >= 0, got {self.chunk} and {self.ensemble_decay}")
         if self.gripper_crop and (self.gripper_crop < 8 or self.gripper_crop % 8 or self.gripper_crop > self.image_size):
             raise ValueError(f"gripper_crop must be 0 or a multiple of 8 from 8 to image_size, got {self.gripper_crop}")
+        if self.object_crop and (self.object_crop < 8 or self.object_crop % 8 or self.object_crop > self.image_size):
+            raise ValueError(f"object_crop must be 0 or a multiple of 8 from 8 to image_size, got {self.object_crop}")
+        if self.object_crop and not self.mask_tokens:
+            raise ValueError("object_crop is centred on the mask's first dot: it needs mask_tokens")
         if self.box_tokens and not self.mask_tokens:
             raise ValueError("box_tokens adds the box sizes to the mask's dot tokens: it needs mask_tokens")
         if self.lift_tokens and not self.mask_tokens:
@@ -333,8 +342,12 @@ class TokenPolicy(nn.Module):
         lift_cols = 4 * len(MASK_VALUES) if c.lift_tokens else 0
         self.gripper_proj = nn.Linear(feat_ch + 2 + 3 * len(MASK_VALUES) + lift_cols, d) if c.gripper_token else None
         self.crop_encoder = CropEncoder(in_ch - 2, c.gripper_crop, d) if c.gripper_crop else None  # RGB (+ mask), no coords
+        if c.object_crop and not self.frame_mask_tokens:
+            raise ValueError(f"object_crop is centred on the mask's first dot, which a {c.kind} policy does not read in its frames "
+                             "(MOO only)")
+        self.object_crop_encoder = CropEncoder(in_ch - 2, c.object_crop, d) if c.object_crop else None
         self.frame_tokens = (c.tokens + (len(MASK_VALUES) if self.frame_mask_tokens else 0) + (1 if c.use_proprio else 0)
-                             + (1 if c.gripper_token else 0) + (1 if c.gripper_crop else 0))
+                             + (1 if c.gripper_token else 0) + (1 if c.gripper_crop else 0) + (1 if c.object_crop else 0))
         self.transformer = FrameTransformer(c.transformer, c.history, self.frame_tokens, cross_attention=self.cross_attention)
         self.head = ActionHead(d, ACTION_DIMS, c.bins, c.chunk)
         self.goal_head = nn.Linear(d, 3) if c.aux_goal > 0 else None  # training only: the auxiliary goal, cm
@@ -386,7 +399,7 @@ class TokenPolicy(nn.Module):
     def _image_input(self, rgb: torch.Tensor, prep: dict | None) -> tuple[torch.Tensor, torch.Tensor]:
         """rgb (N, H, W, 3) uint8, ``prep`` (:meth:`mask_inputs`) -> the encoder's input
         (N, C_in, H/k, W/k) (k = ``downsample``; RGB, pixel coordinates, mask) and, where the policy
-        has a gripper crop, the full-resolution (N, 3 [+ 1], H, W) RGB (+ dilated mask) it reads (else None)."""
+        has a gripper or object crop, the full-resolution (N, 3 [+ 1], H, W) RGB (+ dilated mask) it reads (else None)."""
         n, h, w, _ = rgb.shape
         s = self.config.image_size
         if (h, w) != (s, s):
@@ -401,7 +414,8 @@ class TokenPolicy(nn.Module):
         parts = [x, coord_channels(n, h // k, w // k, x.device, x.dtype)]
         if len(full) > 1:
             parts.append(prep["channel"].expand(n, -1, -1, -1))
-        return torch.cat(parts, 1), torch.cat(full, 1) if self.crop_encoder is not None else None
+        crops = self.crop_encoder is not None or self.object_crop_encoder is not None
+        return torch.cat(parts, 1), torch.cat(full, 1) if crops else None
 
     def dilate(self, mask: torch.Tensor) -> torch.Tensor:
         k = self.config.mask_dilation
@@ -438,6 +452,9 @@ class TokenPolicy(nn.Module):
         if self.crop_encoder is not None:
             crop = crop_at(full, gripper_xy(proprio, self.config.image_size), self.config.gripper_crop)
             tok = torch.cat([tok, self.crop_encoder(crop)[:, None]], 1)
+        if self.object_crop_encoder is not None:
+            centre = prep["dots"][:, 0, :2].expand(n, -1)  # the first object's dot (an episode's mask is fixed)
+            tok = torch.cat([tok, self.object_crop_encoder(crop_at(full, centre, self.config.object_crop))[:, None]], 1)
         return tok
 
     def logits(self, tokens: torch.Tensor, memory: torch.Tensor | None) -> tuple[torch.Tensor, torch.Tensor]:
