@@ -13,7 +13,7 @@ from openmoo.catalog.describe import description_problems
 from openmoo.catalog.procedural import KINDS, generate_objects
 from openmoo.detect.heldout import COLOUR_SYNONYMS, HELDOUT_GENERATOR_SEEDS, NOUN_SYNONYMS
 from openmoo.detect.training.scenes import (attribute_negatives, describes, heldout_generated_objects, render_scene,
-                                            training_generated_objects)
+                                            training_generated_objects, training_recoloured_objects)
 
 USER_CATALOG = "tests/data/user_catalog.yaml"
 
@@ -128,9 +128,11 @@ def test_train_detector_smoke_run_with_procedural_objects_and_hard_negatives(tmp
 
     out = tmp_path / "owl"
     assert main(["train-detector", "--steps", "2", "--batch", "3", "--render-workers", "0", "--procedural-share", "0.7",
-                 "--procedural-objects", "20", "--hard-negatives", "--out", str(out)]) == 0
+                 "--procedural-objects", "20", "--hard-negatives", "--recoloured-share", "0.3", "--recoloured-objects", "20",
+                 "--out", str(out)]) == 0
     cfg = json.loads((out / "config.json").read_text())
     assert cfg["train"]["procedural_share"] == 0.7 and cfg["train"]["hard_negatives"] is True
+    assert cfg["train"]["recoloured_share"] == 0.3 and cfg["train"]["recoloured_objects"] == 20
     assert cfg["heldout_generator_seeds"] == list(HELDOUT_GENERATOR_SEEDS)
     assert len(MiniOwlDetector.load(out).detect(np.zeros((128, 128, 3), np.uint8), ["An image of a teal striped block"])) == 1
 
@@ -165,3 +167,36 @@ def test_bench_reports_generated_and_user_catalog_rows(tmp_path):
                      "split: unseen_object, look: {color: teal}, descriptions: [teal mixing bowl, teal bowl, teal dish]}\n")
     with pytest.raises(ValueError, match="no object to query"):
         next(user_catalog_scenes((str(bowls),), 1, progress=False))
+
+
+def test_recoloured_catalog_shapes_keep_heldout_combinations_and_strings_out():
+    """Catalog shapes in new colours: deterministic, every description names the object's new
+    colour and its category, none repeats a held-out string or word, and no held-out object's
+    (category, basic colour) is ever built; they render and a training stream queries them."""
+    from openmoo.detect.heldout import HELDOUT_OBJECTS, HELDOUT_PARAPHRASE, heldout_colour_words
+    from openmoo.detect.training.train import SceneStream, training_descriptions
+
+    cat = load_catalog()
+    rec = training_recoloured_objects(cat, 1, 600)
+    assert [o.params for o in rec] == [o.params for o in training_recoloured_objects(cat, 1, 600)]
+    assert len(rec) == 600 and len({o.name for o in rec}) == 600 and len({o.category for o in rec}) > 30
+    held = [cat.get(i) for i in HELDOUT_OBJECTS]
+    banned = {o.descriptions[HELDOUT_PARAPHRASE] for o in cat} | {d for h in held for d in h.descriptions}
+    bad_words = heldout_colour_words()
+    for o in rec:
+        base = cat.get(o.source.split()[0])
+        assert base.id not in HELDOUT_OBJECTS and o.category == base.category and o.params["color"].replace("_", " ") == o.color
+        assert not text_families(o.color) & text_families(base.color)
+        assert not description_problems(o), (o.name, description_problems(o))
+        assert not any(h.category == o.category and text_families(h.color) & text_families(o.color) for h in held), o.name
+        for d in o.descriptions:
+            assert d not in banned and not set(d.split()) & bad_words and d.startswith(o.color + " "), d
+            assert d[len(o.color) + 1:] in cat.category_names[o.category]
+    assert any(o.category == "soda_can" for o in rec)  # the held-out black soda can's category, in other colours
+    rgb, seg, scene = render_scene(list(cat), np.random.default_rng(0), first=rec[0], extra=[rec[1]], n_range=(3, 4))
+    assert scene[0] is rec[0] and (seg == 0).sum() > 12
+    texts, index = training_descriptions(cat, rec[:30])
+    stream = SceneStream([o.id for o in cat if o.id in index], index, 0, recoloured_share=1.0, recoloured_objects=30)
+    names = {d for o in rec[:30] for d in o.descriptions}
+    it = iter(stream)
+    assert names & {texts[i] for _ in range(3) for i in next(it)["q"].tolist() if i >= 0}

@@ -70,6 +70,49 @@ def training_generated_objects(seed: int, n: int) -> list:
     return generate_objects(seed, n, exclude_words=heldout_colour_words(), accept=lambda k, c: not heldout_combo(k, c))
 
 
+def training_recoloured_objects(catalog, seed: int, n: int) -> list:
+    """Catalog shapes in new colours, for training composition: each a trainable catalog object (not
+    held out) with its main colour replaced by a palette colour of another basic colour, named by
+    that colour and its category's noun and synonyms ("teal soda can", "teal can of soda"). Never a
+    held-out object's (category, basic colour), so "black soda can" stays a combination the detector
+    has not seen, and never a held-out string (a catalog object's held-out paraphrase, a held-out
+    colour word). Deterministic from ``seed``; ``split`` is "generated" (every phrasing trains)."""
+    import dataclasses
+
+    from openmoo.catalog.colours import families, text_families
+    from openmoo.catalog.describe import object_colours, text_problems
+    from openmoo.catalog.procedural import palette_names
+    from openmoo.detect.heldout import HELDOUT_OBJECTS, HELDOUT_PARAPHRASE, heldout_colour_words
+
+    held = [o for o in catalog if o.id in HELDOUT_OBJECTS]
+    banned = {o.descriptions[HELDOUT_PARAPHRASE] for o in catalog} | {d for o in held for d in o.descriptions}
+    bases = [o for o in catalog if o.id not in HELDOUT_OBJECTS and "color" in o.params and o.color]
+    colours = palette_names(heldout_colour_words())
+    if not bases or n <= 0:
+        return []
+    rng = np.random.default_rng([seed, 7])
+    out, names = [], set()
+    for _ in range(100 * n):
+        if len(out) == n:
+            break
+        base, colour = bases[rng.integers(len(bases))], colours[rng.integers(len(colours))]
+        fam = families(colour)
+        if fam & text_families(base.color) or any(h.category == base.category and fam & text_families(h.color) for h in held):
+            continue
+        word = colour.replace("_", " ")
+        spec = dataclasses.replace(base, id=f"recolour{seed}_{len(out):05d}", color=word, split="generated", eval_seen=False,
+                                   params=base.params | {"color": colour}, source=f"{base.id} recoloured, seed {seed}")
+        own, parts = object_colours(spec)
+        # none that contradicts the object (a noun that is a colour word, "orange"; a synonym naming a part's colour)
+        descriptions = tuple(d for d in dict.fromkeys(f"{word} {noun}" for noun in catalog.category_names[base.category])
+                             if d not in banned and not text_problems(d, own, parts))
+        if not descriptions or descriptions[0] in names:
+            continue
+        names.add(descriptions[0])
+        out.append(dataclasses.replace(spec, name=descriptions[0], descriptions=descriptions))
+    return out
+
+
 def heldout_generated_objects(n: int) -> list:
     """The benchmark's procedural objects ("generated unseen objects"): the held-out generator seed
     and held-out (kind, colour) combinations only, so never a training object's name."""

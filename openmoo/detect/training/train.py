@@ -40,7 +40,7 @@ from openmoo.catalog import load_catalog
 from openmoo.detect.heldout import HELDOUT_GENERATOR_SEEDS, HELDOUT_OBJECTS, HELDOUT_PARAPHRASE, training_phrasings
 from openmoo.detect.miniowl import FORMAT_VERSION, NAME, MiniOwl, cxcywh_to_xyxy, exemplar_canvas, image_query_vector
 from openmoo.detect.training.scenes import (MIN_PIXELS, Relations, attribute_negatives, crop, hard_distractors, render_scene,
-                                            training_generated_objects)
+                                            training_generated_objects, training_recoloured_objects)
 
 INIT_NAMES = (NAME, "miniowl-v2")  # --init by name: the shipped weights, or version 2 (openmoo.detect.DETECTORS)
 VERSION = "4"  # bump when the recipe changes: detection caches are keyed by name-version (3: the fixed catalog descriptions; 4: the composition recipe)
@@ -53,13 +53,15 @@ class SceneStream(torch.utils.data.IterableDataset):
     def __init__(self, obj_ids: list[str], desc_index: dict, seed: int, grid: int = 16, image_size: int = 128,
                  pos_per_image: int = 4, neg_per_image: int = 8, image_query_share: float = 0.25, scene_skills: tuple = ("pick",),
                  hard_share: float = 0.0, procedural_share: float = 0.0, procedural_seed: int = 1, procedural_objects: int = 0,
-                 hard_negatives: bool = False):
+                 hard_negatives: bool = False, recoloured_share: float = 0.0, recoloured_objects: int = 0):
         """``obj_ids``: the catalog objects to render; ``desc_index``: object id -> indices of its
         training strings (catalog and, with ``procedural_share`` > 0, the ``procedural_objects``
-        generated objects of ``procedural_seed``)."""
+        generated objects of ``procedural_seed``; with ``recoloured_share`` > 0, the
+        ``recoloured_objects`` recoloured catalog shapes of the same seed)."""
         self.obj_ids, self.desc_index, self.seed = obj_ids, desc_index, seed
         self.procedural_share, self.procedural_seed, self.procedural_objects = procedural_share, procedural_seed, procedural_objects
         self.hard_negatives = hard_negatives
+        self.recoloured_share, self.recoloured_objects = recoloured_share, recoloured_objects
         self.scene_skills = tuple(scene_skills)
         self.hard_share = hard_share
         self.image_query_share = image_query_share
@@ -74,15 +76,21 @@ class SceneStream(torch.utils.data.IterableDataset):
         cat = load_catalog()
         objs = [cat.get(i) for i in self.obj_ids]
         generated = training_generated_objects(self.procedural_seed, self.procedural_objects) if self.procedural_share > 0 else []
-        pool = objs + generated  # what negatives are drawn from on the new paths
-        index = Relations(pool) if generated or self.hard_negatives else None  # describes() over the pool, as arrays
+        recoloured = (training_recoloured_objects(cat, self.procedural_seed, self.recoloured_objects)
+                      if self.recoloured_share > 0 else [])
+        pool = objs + generated + recoloured  # what negatives are drawn from on the new paths
+        index = Relations(pool) if generated or recoloured or self.hard_negatives else None  # describes() over the pool, as arrays
         g, s, q_total = self.grid, self.image_size, self.pos + self.neg
         while True:
             skill = self.scene_skills[0] if len(self.scene_skills) == 1 else self.scene_skills[rng.integers(len(self.scene_skills))]
-            if generated and rng.random() < self.procedural_share:  # a generated object with a same-colour and a same-shape one
-                target = generated[rng.integers(len(generated))]
+            # a recoloured catalog shape (its share of all scenes), else a generated object (its share of the
+            # rest), with a same-colour and a same-shape one; with neither, the shipped recipe's draws
+            around = (recoloured if recoloured and rng.random() < self.recoloured_share else
+                      generated if generated and rng.random() < self.procedural_share else None)
+            if around:
+                target = around[rng.integers(len(around))]
                 fill = [objs[j] for j in np.flatnonzero(~index.describes(target, np.arange(len(objs))))]  # describes is symmetric
-                extra = attribute_negatives([target], generated + fill, rng, index)
+                extra = attribute_negatives([target], around + fill, rng, index)
                 rgb, seg, scene = render_scene(fill, rng, s, first=target, extra=extra, skill=skill)
             elif rng.random() < self.hard_share:  # the benchmark's kind of scene: a same-colour and a same-category distractor
                 target = objs[rng.integers(len(objs))]
@@ -114,7 +122,7 @@ class SceneStream(torch.utils.data.IterableDataset):
                     centre[k] = pys[j] * g + pxs[j]
                 box[k] = [(xs.min() + xs.max() + 1) / 2 / s, cy / s, (xs.max() + 1 - xs.min()) / s, (ys.max() + 1 - ys.min()) / s]
                 k += 1
-            if self.hard_negatives or generated:
+            if self.hard_negatives or generated or recoloured:
                 negatives = self._negatives(scene, queried, index, rng, q_total - k)
             else:  # the shipped recipe, draw for draw
                 negatives = self._catalog_negatives(scene, objs, rng, q_total - k)
@@ -243,7 +251,11 @@ def train(args: argparse.Namespace) -> Path:
     if args.procedural_share > 0 and args.procedural_objects == 0:
         raise ValueError("--procedural-share needs a pool: --procedural-objects N (N >= 1)")
     cat = load_catalog()
+    if args.recoloured_share > 0 and args.recoloured_objects == 0:
+        raise ValueError("--recoloured-share needs a pool: --recoloured-objects N (N >= 1)")
     generated = training_generated_objects(args.procedural_seed, args.procedural_objects) if args.procedural_share > 0 else []
+    if args.recoloured_share > 0:
+        generated = generated + training_recoloured_objects(cat, args.procedural_seed, args.recoloured_objects)
     texts, index = training_descriptions(cat, generated)
     text_table = torch.from_numpy(TextEncoder.shared().embed(texts))
     model = MiniOwl()
@@ -264,7 +276,8 @@ def train(args: argparse.Namespace) -> Path:
     # a resumed run renders scenes it has not seen: the stream's seed moves on with the step
     stream = SceneStream(catalog_ids, index, args.seed + 1_000_003 * step, scene_skills=tuple(args.scene_skills.split(",")), hard_share=args.hard_share,
                          procedural_share=args.procedural_share, procedural_seed=args.procedural_seed,
-                         procedural_objects=args.procedural_objects, hard_negatives=args.hard_negatives)
+                         procedural_objects=args.procedural_objects, hard_negatives=args.hard_negatives,
+                         recoloured_share=args.recoloured_share, recoloured_objects=args.recoloured_objects)
     loader = torch.utils.data.DataLoader(stream, batch_size=args.batch, num_workers=args.render_workers, prefetch_factor=4 if args.render_workers else None)
     out.mkdir(parents=True, exist_ok=True)
     if step:
@@ -345,7 +358,8 @@ def _write_weights(out: Path, args, ema: MiniOwl, step: int, images: int, second
                   "steps": step, "images": images, "seconds": round(seconds, 1), "batch": args.batch, "lr": args.lr,
                   "bf16": args.bf16, "seed": args.seed, "scene_skills": args.scene_skills, "hard_share": args.hard_share,
                   "text_noise": args.text_noise, "procedural_share": args.procedural_share, "procedural_seed": args.procedural_seed,
-                  "procedural_objects": args.procedural_objects, "hard_negatives": args.hard_negatives, "init": args.init, "lr_schedule": "200-step warm-up, cosine to 5 %", "trained_on": "CPU, 2 cores" if not torch.cuda.is_available() else "GPU",
+                  "procedural_objects": args.procedural_objects, "hard_negatives": args.hard_negatives,
+                  "recoloured_share": args.recoloured_share, "recoloured_objects": args.recoloured_objects, "init": args.init, "lr_schedule": "200-step warm-up, cosine to 5 %", "trained_on": "CPU, 2 cores" if not torch.cuda.is_available() else "GPU",
                   "finished": finished, "budget": f"{args.steps} steps" if args.steps else f"{args.minutes:g} min"},
     }
     write_folder(out, {WEIGHTS: lambda path: save_file(state, str(path)),
@@ -384,7 +398,8 @@ def _initialise(init: str, model: MiniOwl, ema: MiniOwl) -> None:
 TRAIN_STATE = "train_state.pt"
 # what a resumed run must share with the run it continues (the budget, threads and workers may change)
 _RECIPE = ("batch", "lr", "ema", "bf16", "seed", "scene_skills", "hard_share", "text_noise", "procedural_share", "procedural_seed",
-           "procedural_objects", "hard_negatives", "init")
+           "procedural_objects", "hard_negatives", "init", "recoloured_share", "recoloured_objects")
+_RECIPE_BEFORE = {"recoloured_share": 0.0, "recoloured_objects": 2000}  # settings added later, as runs before them had them
 
 
 def _save_state(path: Path, args, model, ema, opt, step: int, images: int, seconds: float) -> None:
@@ -406,7 +421,8 @@ def _resume(path: Path, args, model, ema, opt) -> tuple[int, int, float]:
     except Exception as e:  # a truncated or foreign file
         raise ValueError(f"--resume: {path} is not a readable detector training state ({type(e).__name__}: {e}); "
                          "delete it to start over") from None
-    changed = [f"--{k.replace('_', '-')} {st['recipe'][k]!r} -> {getattr(args, k)!r}" for k in _RECIPE if st["recipe"].get(k) != getattr(args, k)]
+    recipe = _RECIPE_BEFORE | st["recipe"]  # a state saved before a setting existed was made without it
+    changed = [f"--{k.replace('_', '-')} {recipe.get(k)!r} -> {getattr(args, k)!r}" for k in _RECIPE if recipe.get(k) != getattr(args, k)]
     if changed:
         raise ValueError(f"--resume: the run in {path.parent} was made with another recipe ({'; '.join(changed)}); "
                          "resume with its settings, or give another --out")
@@ -438,6 +454,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--procedural-objects", type=non_negative_int, default=2000, help="size of the pool of procedural objects")
     p.add_argument("--procedural-seed", type=_training_generator_seed, default=1, help="generator seed of that pool "
                    f"(never a held-out one: {', '.join(map(str, HELDOUT_GENERATOR_SEEDS))})")
+    p.add_argument("--recoloured-share", type=_share, default=0.0, help="share of scenes built around a catalog shape in a new "
+                   "colour (scenes.training_recoloured_objects, from --procedural-seed), queried as '<colour> <noun>' (0: none); "
+                   "--procedural-share then applies to the other scenes")
+    p.add_argument("--recoloured-objects", type=non_negative_int, default=2000, help="size of the pool of recoloured catalog shapes")
     p.add_argument("--init", default=None, metavar="DETECTOR", help=f"start from these miniowl weights (a folder, {NAME!r} "
                    "for the shipped ones or miniowl-v2 for version 2) instead of random ones: fine-tuning (off: train from scratch)")
     p.add_argument("--hard-negatives", action=argparse.BooleanOptionalAction, default=False, help="negatives first of a queried "
