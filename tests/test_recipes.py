@@ -58,3 +58,25 @@ def test_main_job_seeds_counts_each_seeds_verdict():
     assert f"'pick purple eggplant' with expert: {k} of 2 seeds succeed" in out
     bad = subprocess.run([sys.executable, str(ROOT / "recipes" / "main_job_seeds.py"), "--seeds", "0"], capture_output=True, text=True)
     assert bad.returncode == 2 and "--seeds must be at least 1" in bad.stderr
+
+
+def test_results_chart_draws_separate_evaluations_of_the_same_episodes(tmp_path):
+    """One chart from evaluations run apart; evaluations of other episodes are refused, naming the folder."""
+    def folder(name, wins, seeds=(0, 1)):
+        f = tmp_path / name
+        f.mkdir()
+        rows = [{"skill": s, "split": sp, "variant": "default", "seed": k, "target": "green_apple", "success": (s, sp, k) in wins,
+                 "not_found": False} for s in ("pick", "knock_over") for sp in ("seen", "unseen_category") for k in seeds]
+        (f / "episodes.jsonl").write_text("\n".join(map(json.dumps, rows)) + "\n")
+        return f
+
+    a, b = folder("a", {("pick", "seen", 0)}), folder("b", set())
+    chart = tmp_path / "chart.png"
+    run = [sys.executable, str(ROOT / "recipes" / "results_chart.py")]
+    subprocess.run(run + [f"{a}=MOO", f"{b}=RT-1", "--out", str(chart)], capture_output=True, text=True, check=True)
+    assert chart.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    other = folder("c", set(), seeds=(0, 2))
+    r = subprocess.run(run + [str(a), str(other), "--out", str(chart)], capture_output=True, text=True)
+    assert r.returncode != 0 and f"{other} holds other episodes" in r.stderr
+    r = subprocess.run(run + [str(tmp_path), "--out", str(chart)], capture_output=True, text=True)
+    assert r.returncode != 0 and "no episodes.jsonl" in r.stderr
