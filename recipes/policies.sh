@@ -11,12 +11,14 @@
 #
 # Environment: MOO (the command, default `moo`), WORKERS (default 2), STEPS (default 15000),
 # DETECTOR (moo and vima_like: the masks to train with, default miniowl, the shipped detector),
-# TRAIN_ARGS (more `moo train` options, e.g. TRAIN_ARGS="--lr 5e-4"; word-split).
+# TRAIN_ARGS (more `moo train` options, e.g. TRAIN_ARGS="--lr 5e-4"; word-split), OBJECT_CROP (moo: the
+# object crop's size in pixels, default 32; 0 rebuilds the previous release, which has none).
 set -euo pipefail
 name=${1:?usage: recipes/policies.sh moo|rt1|vima_like|moo-oracle|moo-nomask}
 MOO=${MOO:-moo}
 WORKERS=${WORKERS:-2}
 STEPS=${STEPS:-15000}
+OBJECT_CROP=${OBJECT_CROP:-32}
 # MOO and VIMA-like train with the shipped miniowl's masks (version 4) and are evaluated with it;
 # the release before this one trained MOO with version 2's (DETECTOR=miniowl-v2 rebuilds that).
 case "$name" in
@@ -33,10 +35,14 @@ $MOO collect --out data/paper10k --mix paper --episodes 10000 --workers "$WORKER
 $MOO collect --out data/val --mix paper --episodes 300 --workers "$WORKERS" --seed 1 --noise 0.01
 
 # 2. behaviour cloning, one frame of history and the gripper token, validation every 1000 steps;
-#    MOO's dot tokens also read where each object stands (--lift-tokens: its box lifted onto the table)
+#    MOO's dot tokens also read where each object stands (--lift-tokens: its box lifted onto the table),
+#    and the shipped MOO a full-resolution crop around its first object's dot (--object-crop 32). The
+#    controls were measured with the release before the crop, so they keep that recipe (give them the
+#    crop with TRAIN_ARGS="--object-crop 32")
 run=runs/$name
 lift=()
 [ "$kind" = moo ] && lift=(--lift-tokens)
+[ "$name" = moo ] && [ "$OBJECT_CROP" != 0 ] && lift+=(--object-crop "$OBJECT_CROP")
 resume=()
 [ -f "$run/train_state.pt" ] && resume=(--resume)
 $MOO train --data data/paper10k --val-data data/val --policy "$kind" --preset moo-cpu --history 1 --gripper-token "${lift[@]}" --steps "$STEPS" \

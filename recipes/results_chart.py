@@ -48,8 +48,8 @@ def main(argv: list[str] | None = None) -> int:
         if label in summaries:
             raise SystemExit(f"two evaluations are labelled {label!r}: give each its own with FOLDER=LABEL")
         summaries[label] = summarize(records)
-        skills += [r["skill"] for r in records if r["skill"] not in skills]
-        splits += [r["split"] for r in records if r["split"] not in splits]
+        skills += [sk for sk in dict.fromkeys(r["skill"] for r in records) if sk not in skills]
+        splits += [sp for sp in dict.fromkeys(r["split"] for r in records) if sp not in splits]
     print(plot_comparison(summaries, skills, splits, args.out))
     return 0
 

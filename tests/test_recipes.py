@@ -75,6 +75,9 @@ def test_results_chart_draws_separate_evaluations_of_the_same_episodes(tmp_path)
     run = [sys.executable, str(ROOT / "recipes" / "results_chart.py")]
     subprocess.run(run + [f"{a}=MOO", f"{b}=RT-1", "--out", str(chart)], capture_output=True, text=True, check=True)
     assert chart.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    from PIL import Image
+
+    assert Image.open(chart).size[0] < 1200  # two panels (splits) of two skills and the mean, as moo eval draws them
     other = folder("c", set(), seeds=(0, 2))
     r = subprocess.run(run + [str(a), str(other), "--out", str(chart)], capture_output=True, text=True)
     assert r.returncode != 0 and f"{other} holds other episodes" in r.stderr

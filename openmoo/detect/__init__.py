@@ -7,8 +7,8 @@
 
 Backends: ``oracle`` (ground truth from segmentation: build ``OracleDetector(seg, names)``),
 ``owlvit`` / ``owlv2`` (Hugging Face transformers, real weights from a folder or the hub cache),
-``miniowl`` (the compact OWL-ViT-style detector trained here on simulator renders; ``miniowl-v2``
-its previous version, kept for the policies trained with its masks).
+``miniowl`` (the compact OWL-ViT-style detector trained here on simulator renders, version 4;
+``miniowl-v2`` its previous version, ``miniowl-v5`` its next, trained with recoloured catalog shapes).
 """
 
 from __future__ import annotations
@@ -46,8 +46,16 @@ def _miniowl_v2(**kw):
     return MiniOwlDetector.load(path=shipped_folder(SHIPPED_V2), **kw)
 
 
-# miniowl-v2: the previous shipped version, whose masks the shipped MOO policy was trained with
-DETECTORS: dict[str, Callable[..., Detector]] = {"owlvit": _owlvit, "owlv2": _owlv2, "miniowl": _miniowl, "miniowl-v2": _miniowl_v2}
+def _miniowl_v5(**kw):
+    from openmoo.detect.miniowl import SHIPPED_V5, MiniOwlDetector, shipped_folder
+
+    return MiniOwlDetector.load(path=shipped_folder(SHIPPED_V5), **kw)
+
+
+# miniowl: version 4, the policies' masks; miniowl-v2 the version before it; miniowl-v5 the next one
+# (better zero-shot, not yet the default: the policies trained with version 4's masks)
+DETECTORS: dict[str, Callable[..., Detector]] = {"owlvit": _owlvit, "owlv2": _owlv2, "miniowl": _miniowl, "miniowl-v2": _miniowl_v2,
+                                                 "miniowl-v5": _miniowl_v5}
 
 
 def register_detector(name: str, factory: Callable[..., Detector]) -> None:

@@ -28,10 +28,11 @@ NAME = "miniowl"
 FORMAT_VERSION = 1
 SHIPPED = "weights/miniowl"  # inside openmoo/detect/
 SHIPPED_V2 = "weights/miniowl-v2"  # the previous shipped version, whose masks the shipped MOO policy learnt from
+SHIPPED_V5 = "weights/miniowl-v5"  # the next version (recoloured catalog shapes), shipped beside the default, not yet its replacement
 
 
 def shipped_folder(name: str = SHIPPED) -> Path:
-    """The folder of weights shipped inside the package (``SHIPPED`` or ``SHIPPED_V2``)."""
+    """The folder of weights shipped inside the package (``SHIPPED``, ``SHIPPED_V2`` or ``SHIPPED_V5``)."""
     return Path(str(resources.files("openmoo.detect").joinpath(name)))
 
 

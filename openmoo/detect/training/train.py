@@ -42,8 +42,8 @@ from openmoo.detect.miniowl import FORMAT_VERSION, NAME, MiniOwl, cxcywh_to_xyxy
 from openmoo.detect.training.scenes import (MIN_PIXELS, Relations, attribute_negatives, crop, hard_distractors, render_scene,
                                             training_generated_objects, training_recoloured_objects)
 
-INIT_NAMES = (NAME, "miniowl-v2")  # --init by name: the shipped weights, or version 2 (openmoo.detect.DETECTORS)
-VERSION = "4"  # bump when the recipe changes: detection caches are keyed by name-version (3: the fixed catalog descriptions; 4: the composition recipe)
+INIT_NAMES = (NAME, "miniowl-v2", "miniowl-v5")  # --init by name: the shipped weights, version 2 or 5 (openmoo.detect.DETECTORS)
+VERSION = "5"  # bump when the recipe changes: detection caches are keyed by name-version (3: the fixed catalog descriptions; 4: the composition recipe; 5: recoloured catalog shapes)
 NEGATIVE_CANDIDATES = 400  # absent objects a scene's attribute negatives are drawn from (a sample of the pool: speed)
 
 
