@@ -112,7 +112,7 @@ def train(args: argparse.Namespace) -> Path:
         dist.barrier()
     source = WindowSource([str(d.root) for d in datasets], cfg.history, masks, langs, args.seed + 1000 * rank + step, args.augment,
                           shares=args.data_share, chunk=cfg.chunk, failed_steps=args.failed_steps, box_sizes=box_sizes,
-                          weights=weights)
+                          weights=weights, colour_jitter=args.colour_jitter or 0.0)
     loader = torch.utils.data.DataLoader(source, batch_size=args.batch, num_workers=args.loader_workers)
     metrics_path = out / "metrics.csv"
     columns = TRAIN_COLUMNS + (["goal_loss"] if cfg.aux_goal > 0 else []) + (val_columns(val, cfg.aux_goal > 0) if val is not None else [])
@@ -217,6 +217,13 @@ class MetricsLog:
         self.file.close()
 
 
+def _jitter(text: str) -> float:
+    v = non_negative_float(text)
+    if v >= 1:
+        raise argparse.ArgumentTypeError(f"must be below 1 (a share of the light), got {text}")
+    return v
+
+
 def _meta(policy, step: int, args, datasets: list[Dataset], seconds: float) -> dict:
     """What a checkpoint's config.json says about how it was made."""
     return {
@@ -233,6 +240,7 @@ def _meta(policy, step: int, args, datasets: list[Dataset], seconds: float) -> d
         "label_sigma": args.label_sigma,
         "init_encoder": args.init_encoder or getattr(policy, "meta", {}).get("init_encoder"),
         "augment": args.augment,
+        "colour_jitter": args.colour_jitter or 0.0,
         "train_seconds_this_run": round(seconds, 1),
         # wall-clock training time over every run that led here (--resume adds to the checkpoint's)
         "train_seconds": round(_prior_seconds(policy) + seconds, 1),
@@ -346,6 +354,11 @@ def _check_flags(args, policy, out: Path) -> None:
         args.tall_weight = run_weight
     elif args.tall_weight != run_weight:
         wrong.append(f"--tall-weight {args.tall_weight:g} (the run has {run_weight:g})")
+    run_jitter = float(policy.meta.get("colour_jitter", 0.0))  # the run's augmentation: left out, it continues as it was
+    if args.colour_jitter is None:
+        args.colour_jitter = run_jitter
+    elif args.colour_jitter != run_jitter:
+        wrong.append(f"--colour-jitter {args.colour_jitter:g} (the run has {run_jitter:g})")
     run_scale = float(policy.meta.get("encoder_lr_scale", 1.0))  # the run's optimiser groups: left out, as it was
     if args.encoder_lr_scale is None:
         args.encoder_lr_scale = run_scale
@@ -426,6 +439,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--batch", type=int, default=32)
     p.add_argument("--lr", type=float, default=1e-3)
     p.add_argument("--augment", action="store_true")
+    p.add_argument("--colour-jitter", type=_jitter, metavar="S",
+                   help="random light per window, the same for its frames: brightness x [1-S, 1+S], each colour channel "
+                        "x [1-S/2, 1+S/2], an offset up to S/4; nothing moves (default 0: none; windows.colour_jitter)")
     p.add_argument("--label-sigma", type=float, default=2.0, help="Gaussian soft action labels, in bins (0: one-hot cross-entropy)")
     p.add_argument("--bf16", action="store_true", help="bfloat16 autocast")
     p.add_argument("--threads", type=int, default=0, help="torch intra-op threads (0: torch's default)")

@@ -162,12 +162,15 @@ class WindowSource(torch.utils.data.IterableDataset):
 
     def __init__(self, roots: list[str], history: int, masks: list, langs: np.ndarray, seed: int, augment: bool,
                  shares: list[float] | None = None, chunk: int = 1, failed_steps: int | None = None,
-                 box_sizes: list | None = None, weights: np.ndarray | None = None):
+                 box_sizes: list | None = None, weights: np.ndarray | None = None, colour_jitter: float = 0.0):
         self.roots = [roots] if isinstance(roots, str) else list(roots)
         self.history, self.masks, self.langs = history, masks, langs
         self.box_sizes = box_sizes  # per episode (2, 2), for a policy with box_tokens (None: not in the batch)
         self.seed, self.augment, self.shares, self.chunk = seed, augment, shares, chunk
         self.failed_steps = failed_steps
+        if not 0 <= colour_jitter < 1:
+            raise ValueError(f"WindowSource colour_jitter must be in [0, 1), got {colour_jitter}")
+        self.colour_jitter = colour_jitter
         if weights is not None:
             weights = np.asarray(weights, dtype=float)
             if weights.shape != (len(masks),):
@@ -203,6 +206,7 @@ class WindowSource(torch.utils.data.IterableDataset):
         share /= share.sum()
         info = torch.utils.data.get_worker_info()
         rng = np.random.default_rng([self.seed, info.id if info else 0])
+        jitter_rng = np.random.default_rng([self.seed, info.id if info else 0, 1])  # its own stream: the same windows either way
         while True:
             frames, offsets, labels, usable, first, lengths, chance = sets[int(rng.choice(len(sets), p=share))]
             j = int(rng.choice(len(usable), p=chance))
@@ -213,6 +217,8 @@ class WindowSource(torch.utils.data.IterableDataset):
             rgb, mask = frames[rows], self.masks[first + i]
             if self.augment:
                 rgb, mask = augment(rgb, mask, rng)
+            if self.colour_jitter > 0:
+                rgb = colour_jitter(rgb, jitter_rng, self.colour_jitter)
             item = {
                 "rgb": torch.from_numpy(np.ascontiguousarray(rgb)),
                 "mask": torch.from_numpy(mask),
@@ -242,6 +248,17 @@ def augment(rgb: np.ndarray, mask: np.ndarray, rng: np.random.Generator, shift: 
     gain, bias = rng.uniform(0.85, 1.15), rng.uniform(-0.08, 0.08) * 255
     rgb = np.clip(rgb.astype(np.float32) * gain + bias, 0, 255).astype(np.uint8)
     return rgb, mask
+
+
+def colour_jitter(rgb: np.ndarray, rng: np.random.Generator, strength: float) -> np.ndarray:
+    """The same random light for every frame of a window: brightness times [1 - s, 1 + s], each
+    colour channel times [1 - s/2, 1 + s/2] (a warmer or cooler light), plus an offset of up to
+    s/4 of full scale; uint8 in, uint8 out. Nothing moves, so the mask, the boxes and the lifted
+    object positions stay true (unlike ``augment``'s shift)."""
+    s = strength
+    gain = rng.uniform(1 - s, 1 + s) * rng.uniform(1 - s / 2, 1 + s / 2, 3)
+    bias = rng.uniform(-s / 4, s / 4) * 255
+    return np.clip(rgb.astype(np.float32) * gain.astype(np.float32) + np.float32(bias), 0, 255).astype(np.uint8)
 
 
 # ------------------------------------------------------------------------------ validation

@@ -30,6 +30,7 @@ def test_train_writes_checkpoint_metrics_and_resumes(data, tmp_path, kind):
     chunk = ["--chunk", "2", "--proprio-bands", "2", "--gripper-crop", "16", "--object-crop", "16", "--aux-goal", "0.1",
              "--box-tokens", "--lift-tokens"] if kind == "moo" else []
     chunk += ["--val-data", str(data), "--val-every", "2"] if kind != "rt1" else []  # teacher-forced validation at steps 2 and 4
+    chunk += ["--colour-jitter", "0.3"] if kind == "moo" else []
     subprocess.run(_train_cmd(data, out, "--policy", kind, "--augment", "--detector", "oracle", *chunk), check=True, capture_output=True)
     meta = json.loads((out / "config.json").read_text())
     assert meta["steps"] == 4 and meta["config"]["kind"] == kind and meta["dataset_episodes"] == 3
@@ -38,7 +39,7 @@ def test_train_writes_checkpoint_metrics_and_resumes(data, tmp_path, kind):
     p = load_policy(out)
     assert p.config.history == 2 and p.config.chunk == (2 if kind == "moo" else 1)
     assert p.config.proprio_bands == (2 if kind == "moo" else 0) and p.config.gripper_crop == (16 if kind == "moo" else 0)
-    assert p.config.object_crop == (16 if kind == "moo" else 0)
+    assert p.config.object_crop == (16 if kind == "moo" else 0) and meta["colour_jitter"] == (0.3 if kind == "moo" else 0)
     assert p.config.aux_goal == (0.1 if kind == "moo" else 0) and (p.goal_head is not None) == (kind == "moo")
     assert p.config.box_tokens == p.config.lift_tokens == p.reads_boxes == (kind == "moo")
     assert all(float(r["goal_loss"]) > 0 for r in rows) if kind == "moo" else "goal_loss" not in rows[0]
@@ -53,9 +54,10 @@ def test_train_writes_checkpoint_metrics_and_resumes(data, tmp_path, kind):
             assert all(float(r[k]) > 0 for k in goal) if kind == "moo" else not set(goal) & set(r)
     if kind == "moo":  # a model flag that contradicts the run is refused on --resume, naming it
         r = subprocess.run(_train_cmd(data, out, "--resume", "--detector", "oracle", "--proprio-bands", "3", "--gripper-crop", "8",
-                                      "--aux-goal", "0.5", "--object-crop", "8"), capture_output=True, text=True)
+                                      "--aux-goal", "0.5", "--object-crop", "8", "--colour-jitter", "0.1"), capture_output=True, text=True)
         assert r.returncode != 0 and "--proprio-bands 3 (the run has 2)" in r.stderr and "--gripper-crop 8 (the run has 16)" in r.stderr
         assert "--aux-goal 0.5 (the run has 0.1)" in r.stderr and "--object-crop 8 (the run has 16)" in r.stderr
+        assert "--colour-jitter 0.1 (the run has 0.3)" in r.stderr
     subprocess.run(_train_cmd(data, out, "--policy", kind, "--resume", "--detector", "oracle") + ["--steps", "6"], check=True, capture_output=True)
     resumed = json.loads((out / "config.json").read_text())
     assert resumed["steps"] == 6 and resumed["train_seconds"] > meta["train_seconds"] >= meta["train_seconds_this_run"]
@@ -280,3 +282,31 @@ def test_encoder_lr_scale_gives_the_encoder_its_share_of_the_rate_and_a_resume_k
     assert r.returncode == 2 and "--encoder-lr-scale 0.5 (the run has 0.1)" in r.stderr
     subprocess.run(_train_cmd(data, out, "--resume", "--steps", "6"), check=True, capture_output=True)  # left out: the run's 0.1
     assert load_policy(out).meta["steps"] == 6
+
+
+def test_colour_jitter_changes_the_light_not_the_windows(data):
+    """--colour-jitter draws the same windows as without it (its own random stream), with one
+    light per window: every frame scaled alike, the mask untouched; strengths outside [0, 1) are refused."""
+    import numpy as np
+    import torch
+
+    from openmoo.data import Dataset
+    from openmoo.windows import WindowSource, colour_jitter
+
+    ds = Dataset(data)
+    masks = [np.zeros((128, 128), np.float32)] * len(ds)
+    langs = np.zeros((len(ds), 384), np.float32)
+    plain = WindowSource([str(data)], 2, masks, langs, seed=3, augment=False)
+    lit = WindowSource([str(data)], 2, masks, langs, seed=3, augment=False, colour_jitter=0.5)
+    changed = 0
+    for (_, a), (_, b) in zip(zip(range(20), plain), zip(range(20), lit)):
+        for key in ("proprio", "action", "terminate", "mask", "valid"):
+            assert torch.equal(a[key], b[key]), key
+        changed += not torch.equal(a["rgb"], b["rgb"])
+    assert changed >= 18
+    rgb = np.full((2, 8, 8, 3), 100, np.uint8)
+    out = colour_jitter(rgb, np.random.default_rng(0), 0.5)
+    assert out.dtype == np.uint8 and out.shape == rgb.shape and np.array_equal(out[0], out[1]) and not np.array_equal(out, rgb)
+    assert np.array_equal(colour_jitter(rgb, np.random.default_rng(0), 0.0), rgb)
+    with pytest.raises(ValueError, match="colour_jitter"):
+        WindowSource([str(data)], 2, masks, langs, seed=3, augment=False, colour_jitter=1.0)
