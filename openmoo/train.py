@@ -9,7 +9,9 @@ errors in the loop (default: the shipped miniowl). ``--detector oracle`` uses th
 segmentation instead; episodes whose objects the detector does not find are left out.
 
 Augmentation (``--augment``): a random shift of up to 6 px (the same for every frame of a window and
-for its mask) and brightness/contrast jitter of +-15 %.
+for its mask) and brightness/contrast jitter of +-15 %. ``--colour-jitter S``: light alone, one per
+window (brightness x [1-S, 1+S], each colour channel x [1-S/2, 1+S/2], an offset up to S/4), drawn
+from a stream of its own, so the same windows are drawn as without it and nothing moves.
 """
 
 from __future__ import annotations
