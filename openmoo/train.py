@@ -351,21 +351,14 @@ def _check_flags(args, policy, out: Path) -> None:
         args.detector = trained_with or DEFAULT_DETECTOR
     elif policy.uses_mask and trained_with and args.detector != trained_with:
         wrong.append(f"--detector {args.detector} (the run trained with {trained_with})")
-    run_weight = float(policy.meta.get("tall_weight", 1.0))  # the run's data order: left out, it continues as it was
-    if args.tall_weight is None:
-        args.tall_weight = run_weight
-    elif args.tall_weight != run_weight:
-        wrong.append(f"--tall-weight {args.tall_weight:g} (the run has {run_weight:g})")
-    run_jitter = float(policy.meta.get("colour_jitter", 0.0))  # the run's augmentation: left out, it continues as it was
-    if args.colour_jitter is None:
-        args.colour_jitter = run_jitter
-    elif args.colour_jitter != run_jitter:
-        wrong.append(f"--colour-jitter {args.colour_jitter:g} (the run has {run_jitter:g})")
-    run_scale = float(policy.meta.get("encoder_lr_scale", 1.0))  # the run's optimiser groups: left out, as it was
-    if args.encoder_lr_scale is None:
-        args.encoder_lr_scale = run_scale
-    elif args.encoder_lr_scale != run_scale:
-        wrong.append(f"--encoder-lr-scale {args.encoder_lr_scale:g} (the run has {run_scale:g})")
+    # settings recorded in the run's config.json, not its architecture: left out, each continues as it was
+    # (the data order, the augmentation, the optimiser groups)
+    for attr, default in (("tall_weight", 1.0), ("colour_jitter", 0.0), ("encoder_lr_scale", 1.0)):
+        ran = float(policy.meta.get(attr, default))
+        if getattr(args, attr) is None:
+            setattr(args, attr, ran)
+        elif getattr(args, attr) != ran:
+            wrong.append(f"--{attr.replace('_', '-')} {getattr(args, attr):g} (the run has {ran:g})")
     if wrong:
         raise TrainingError(f"{out}: --resume continues the run as it was made, but " + "; ".join(wrong)
                             + ". Leave these flags out, or start a new run with another --out")

@@ -111,10 +111,10 @@ class PolicyConfig:
             raise ValueError(f"aux_goal must be >= 0 (a loss weight), got {self.aux_goal}")
         if self.chunk < 1 or not self.ensemble_decay >= 0:
             raise ValueError(f"chunk must be >= 1 and ensemble_decay >= 0, got {self.chunk} and {self.ensemble_decay}")
-        if self.gripper_crop and (self.gripper_crop < 8 or self.gripper_crop % 8 or self.gripper_crop > self.image_size):
-            raise ValueError(f"gripper_crop must be 0 or a multiple of 8 from 8 to image_size, got {self.gripper_crop}")
-        if self.object_crop and (self.object_crop < 8 or self.object_crop % 8 or self.object_crop > self.image_size):
-            raise ValueError(f"object_crop must be 0 or a multiple of 8 from 8 to image_size, got {self.object_crop}")
+        for name in ("gripper_crop", "object_crop"):
+            size = getattr(self, name)
+            if size and (size < 8 or size % 8 or size > self.image_size):
+                raise ValueError(f"{name} must be 0 or a multiple of 8 from 8 to image_size, got {size}")
         if self.object_crop and not self.mask_tokens:
             raise ValueError("object_crop is centred on the mask's first dot: it needs mask_tokens")
         if self.box_tokens and not self.mask_tokens:
