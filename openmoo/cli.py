@@ -82,7 +82,7 @@ def _run(args) -> int:
         print(f"{res['instruction']!r} with {res['policy']}: {'SUCCESS' if res['success'] else 'FAILURE'} "
               f"after {res['steps']} steps ({res['reason']})")
         for box, query in zip(res.get("detections", {}).values(), res.get("queries", [])):
-            print(f"  {args.detector}: {query!r} {'not found' if box is None else f'box {box}'}")
+            print(f"  {res.get('detector', args.detector)}: {query!r} {'not found' if box is None else f'box {box}'}")
         for name, (x, y) in res.get("clicks", {}).items():
             print(f"  click: {name!r} at {x:g},{y:g} (the mask's dot)")
         if "video" in res:
@@ -163,6 +163,7 @@ def _collect(args) -> int:
 
 def _dagger(args) -> int:
     from openmoo.data import collect, make_plan
+    from openmoo.episode import policy_detector
     from openmoo.policy import load_named
 
     if not 0.0 <= args.beta <= 1.0:
@@ -170,7 +171,8 @@ def _dagger(args) -> int:
     _check_upright_yaw(args)
     load_named(args.policy)  # a bad name or folder fails here, before any file is written
     plan = make_plan(args.skills.split(",") if args.skills else None, args.split, None if args.skills else args.mix, seed=args.seed,
-                     max_attempts=1, policy=args.policy, beta=args.beta, detector=args.detector, upright_yaw=args.upright_yaw)
+                     max_attempts=1, policy=args.policy, beta=args.beta, detector=policy_detector(args.policy, args.detector),
+                     upright_yaw=args.upright_yaw)
     command = "moo " + " ".join(sys.argv[1:]) if sys.argv[0].endswith("moo") else ""
     st = collect(args.out, plan, args.episodes, workers=args.workers, command=command, ray=args.ray)
     print(f"{args.out}: {st['episodes']} relabelled rollouts ({st['skipped']} not started: an object was not found) in {st['seconds']:.0f} s; "
@@ -441,6 +443,9 @@ def _mixes() -> str:
     return ", ".join(MIXES)
 
 
+OWN_DETECTOR = "default: the one whose masks the policy trained on, as its checkpoint records"
+
+
 def _detectors() -> str:
     from openmoo.detect import DETECTORS
 
@@ -493,7 +498,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help='a template ("pick red soda can") or free text ("hand me the red soda can please")')
     r.add_argument("--strict", action="store_true", help="accept only the five templates, no free-text reading")
     r.add_argument("--policy", default="moo", help=f"a shipped policy ({_shipped()}; default moo), a checkpoint folder, or expert")
-    r.add_argument("--detector", default="miniowl", help=f"mask source: {_mask_sources()} (default miniowl), or a miniowl weights folder")
+    r.add_argument("--detector", help=f"mask source: {_mask_sources()}, or a miniowl weights folder ({OWN_DETECTOR})")
     r.add_argument("--seed", type=non_negative_int, default=0)
     r.add_argument("--scene-objects", nargs="+", metavar="OBJ", help="distractors to put in the scene")
     r.add_argument("--variant", default="default", help=f"scene variant: {_variants()}")
@@ -556,7 +561,7 @@ def build_parser() -> argparse.ArgumentParser:
     dg.add_argument("--skills", help="comma-separated skills instead of --mix")
     dg.add_argument("--split", default="train")
     dg.add_argument("--beta", type=float, default=0.0, help="share of steps the expert executes instead of the policy (beta-mixing)")
-    dg.add_argument("--detector", default="miniowl", help=f"the policy's mask source: {_mask_sources()}")
+    dg.add_argument("--detector", help=f"the policy's mask source: {_mask_sources()} ({OWN_DETECTOR})")
     dg.add_argument("--upright-yaw", default="nearest", metavar="nearest|top",
                     help="the labelling expert's place-upright wrist yaw: the demonstrations' (moo collect --upright-yaw)")
     dg.add_argument("--workers", type=int, default=1)
@@ -626,7 +631,7 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--ray", nargs="?", const="local", metavar="ADDRESS",
                     help="run on Ray: an instance started here with --workers CPUs (no ADDRESS), or the cluster at ADDRESS "
                          "(auto, ray://HEAD:10001); needs the ray extra")
-    ev.add_argument("--detector", default="miniowl", help=f"mask source: {_mask_sources()}, or a miniowl weights folder")
+    ev.add_argument("--detector", help=f"mask source: {_mask_sources()}, or a miniowl weights folder ({OWN_DETECTOR})")
     ev.add_argument("--variant", default="default", help=f"robustness variant: {_variants()}")
     ev.add_argument("--seed", type=non_negative_int, default=2_000_000, help="first evaluation seed (collection seeds start at 0)")
     ev.add_argument("--videos", type=int, default=1, help="videos of successes and of failures per cell and worker")
@@ -645,7 +650,7 @@ def build_parser() -> argparse.ArgumentParser:
     lc.add_argument("--splits", default="seen")
     lc.add_argument("--episodes", type=int, default=20)
     lc.add_argument("--workers", type=int, default=1)
-    lc.add_argument("--detector", default="miniowl")
+    lc.add_argument("--detector", help=f"mask source ({OWN_DETECTOR})")
     lc.add_argument("--out", metavar="DIR", help="default RUN/curve")
     lc.set_defaults(fn=_learning_curve)
 

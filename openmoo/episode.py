@@ -388,9 +388,11 @@ class PolicyAgent:
     """A learned policy with its detector. For policies that read a mask, the detector runs once on
     the first frame and the box centres become the mask (``oracle``: the simulator's segmentation;
     ``none``: an all-zero mask, the no-grounding control). ``queries`` says how the objects are
-    named to the detector (default :func:`text_queries`; see the query sources above)."""
+    named to the detector (default :func:`text_queries`; see the query sources above). Without a
+    ``detector``, the one whose masks the policy trained on (:func:`trained_detector`)."""
 
-    def __init__(self, policy, detector: str = "miniowl", name: str | None = None, queries: QuerySource | None = None):
+    def __init__(self, policy, detector: str | None = None, name: str | None = None, queries: QuerySource | None = None):
+        detector = detector or trained_detector(policy)
         if queries is not None and queries is not text_queries and detector == NO_MASK:
             raise ValueError(f"detector {NO_MASK!r} (the no-mask control) reads no queries; give it none")
         self.policy, self.detector = policy, detector
@@ -475,9 +477,40 @@ def policy_label(ref: str) -> str:
     return Path(ref).name if os.sep in ref or Path(ref).exists() else ref
 
 
-def make_agent(ref: str, detector: str = "miniowl", queries: QuerySource | None = None):
+DEFAULT_DETECTOR = "miniowl"  # the mask source of a policy that records none (it reads no mask, or predates the record)
+
+
+def trained_detector(policy) -> str:
+    """The mask source a policy runs with when none is named: the detector whose masks it trained on
+    (its checkpoint's ``detector``, as `moo train --detector` recorded it), else miniowl. A policy
+    evaluated with another detector's masks than its training's is a different experiment, so that
+    takes a ``--detector``."""
+    return getattr(policy, "meta", {}).get("detector") or DEFAULT_DETECTOR
+
+
+def policy_detector(ref: str, detector: str | None = None) -> str:
+    """``detector``, or else the one the policy ``ref`` (a shipped name, a checkpoint folder, or
+    ``expert``) trained with (:func:`trained_detector`)."""
+    if detector:
+        return detector
+    if ref == "expert":
+        return DEFAULT_DETECTOR
+    import json
+
+    from openmoo.checkpoint import CONFIG
+    from openmoo.policy import policy_folder
+
+    try:
+        meta = json.loads((policy_folder(ref) / CONFIG).read_text())
+    except (OSError, ValueError):
+        return DEFAULT_DETECTOR  # loading the policy says what is wrong with the folder
+    return (meta.get("detector") if isinstance(meta, dict) else None) or DEFAULT_DETECTOR
+
+
+def make_agent(ref: str, detector: str | None = None, queries: QuerySource | None = None):
     """``expert``, a shipped policy name (moo, rt1, vima_like) or a checkpoint folder, with its
-    detector and query source (the expert reads privileged state and neither)."""
+    detector (default: the one it trained with) and query source (the expert reads privileged state
+    and neither)."""
     if ref == "expert":
         return ExpertAgent()
     from openmoo.policy import load_named

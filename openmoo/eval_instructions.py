@@ -57,6 +57,7 @@ import openmoo
 from openmoo.catalog import CatalogError, load_catalog
 from openmoo.catalog_nouns import nouns_of
 from openmoo.evaluate import weights_key, code_version, describe_policy
+from openmoo.episode import policy_detector
 from openmoo.freeform import REFERENCE_KINDS, Understood, read_described, same_reading, understand
 from openmoo.instruction import InstructionError
 from openmoo.parallel import each
@@ -319,7 +320,7 @@ def _run_job(job: Job) -> list[dict]:
 def evaluate_instructions(
     instructions: str,
     policy: str = "moo",
-    detector: str = "miniowl",
+    detector: str | None = None,
     episodes: int = 1,
     workers: int = 1,
     out: str | Path | None = None,
@@ -341,6 +342,7 @@ def evaluate_instructions(
     files = instruction_files(instructions)
     lines = [line for name, path in files for line in read_lines(name, path, limit)]  # a bad line fails here, before anything
     described = describe_policy(policy)
+    detector = policy_detector(policy, detector)  # none named: the masks it trained on
     spatial = next((ln for ln in lines if ln.spatial and ln.runnable), None)
     if detector == "oracle" and described["reads_mask"] and spatial is not None:
         raise ValueError(f"{spatial.file}:{spatial.number}: a spatial reference needs every box of a description from a learned "

@@ -46,7 +46,7 @@ from pathlib import Path
 import numpy as np
 
 from openmoo.catalog import EVAL_SPLITS
-from openmoo.episode import EpisodeVideo, make_agent, modality_queries, policy_label, run_episode
+from openmoo.episode import EpisodeVideo, make_agent, modality_queries, policy_detector, policy_label, run_episode
 from openmoo.parallel import each, import_ray, returned_file, write_returned
 from openmoo.reports import (format_comparison, format_endings, format_objects, format_table, plot_comparison, plot_curve,
                              summarize)
@@ -170,7 +170,7 @@ def evaluate(
     skills: list[str],
     splits: list[str],
     episodes: int,
-    detector: str = "miniowl",
+    detector: str | None = None,
     variant: str = "default",
     workers: int = 1,
     out: str | Path | None = None,
@@ -184,6 +184,7 @@ def evaluate(
 ) -> dict:
     """Evaluate one policy (a shipped name, a checkpoint folder, or "expert"); returns the summary.
     ``modality`` (text, image, click, pointing) says how each episode names its objects (see the module docstring).
+    ``detector``: the mask source; left out, the one the policy trained with (``policy_detector``).
     ``ray``: run the episodes on Ray (an address, or "local" for an instance started here; see
     :mod:`openmoo.parallel`) with ``workers`` actors instead of local processes.
 
@@ -197,6 +198,7 @@ def evaluate(
     if episodes < 1:
         raise ValueError(f"episodes must be >= 1, got {episodes}")
     described = describe_policy(policy)  # a bad name or folder fails here, before any file is written
+    detector = policy_detector(policy, detector)  # none named: the masks it trained on
     if ray is not None:
         import_ray()  # and so does a missing Ray
     from openmoo.sim.variants import get_variant

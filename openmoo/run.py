@@ -36,7 +36,7 @@ import numpy as np
 
 from openmoo.catalog import load_catalog
 from openmoo.catalog_nouns import nouns_of, understand_in_catalog
-from openmoo.episode import Click, EpisodeVideo, ImageQuery, fixed_queries, make_agent, run_episode
+from openmoo.episode import Click, EpisodeVideo, ImageQuery, fixed_queries, make_agent, policy_detector, run_episode
 from openmoo.freeform import understand
 from openmoo.instruction import InstructionError, parse
 from openmoo.sim.env import TabletopEnv
@@ -50,7 +50,7 @@ def _split_of(spec) -> str:
 def run_instruction(
     text: str,
     policy: str = "moo",
-    detector: str = "miniowl",
+    detector: str | None = None,
     seed: int = 0,
     distractors: list[str] | None = None,
     variant: str = "default",
@@ -63,6 +63,7 @@ def run_instruction(
 ) -> dict:
     if not isinstance(seed, numbers.Integral) or seed < 0:  # gymnasium raises its own, non-ValueError, error
         raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
+    detector = policy_detector(policy, detector)  # none named: the masks the policy trained on
     said = None if strict else understand(text)  # free text -> its canonical instruction (refused before anything is loaded)
     ins = parse(text) if strict else said.instruction
     catalog = load_catalog(catalog_files)

@@ -111,3 +111,18 @@ def test_agent_and_env_image_sizes_must_agree():
     env = TabletopEnv(skill="pick", segmentation=False, image_size=64)
     with pytest.raises(ValueError, match="takes 128x128 images, the env renders 64"):
         run_episode(env, ExpertAgent(), seed=0)
+
+
+def test_a_policy_runs_with_the_detector_it_trained_with_unless_told_otherwise(tmp_path, blind_detector):
+    from openmoo.episode import make_agent, policy_detector
+    from openmoo.policy import save_policy
+
+    save_policy(tiny_policy(), tmp_path / "run", extra={"detector": blind_detector})
+    assert policy_detector(str(tmp_path / "run")) == blind_detector
+    assert make_agent(str(tmp_path / "run")).detector == blind_detector
+    assert make_agent(str(tmp_path / "run"), detector="oracle").detector == "oracle"  # named: that one
+    env = TabletopEnv(skill="pick", segmentation=False)
+    assert run_episode(env, make_agent(str(tmp_path / "run")), seed=0).not_found  # the blind detector's masks: nothing found
+    save_policy(tiny_policy(), tmp_path / "old")  # a checkpoint recording no detector, and the expert: miniowl
+    assert policy_detector(str(tmp_path / "old")) == policy_detector("expert") == "miniowl"
+    assert PolicyAgent(tiny_policy()).detector == "miniowl"

@@ -140,3 +140,12 @@ def test_detector_that_finds_nothing_is_reported_not_crashed(trained, tmp_path, 
                  "--out", str(tmp_path / "ev"), "--json"]) == 0
     cell = json.loads(capsys.readouterr().out)["policy"]["cells"]["pick/seen"]
     assert cell["not_found"] == 1 and cell["success"] == 0
+
+
+def test_eval_without_a_detector_uses_the_one_the_policy_trained_with(trained):
+    root, ckpt = trained  # trained on oracle masks
+    out = root / "eval-own"
+    assert main(["eval", "--policy", str(ckpt), "--skills", "pick", "--splits", "seen", "--episodes", "1", "--videos", "0",
+                 "--out", str(out)]) == 0
+    assert json.loads((out / "policy" / "results.json").read_text())["settings"]["detector"] == "oracle"
+    assert json.loads((out / "policy" / "eval.json").read_text())["detector"] == "oracle"
