@@ -24,7 +24,7 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--instruction", default="pick purple eggplant", help="what `moo run` is given (default: the README's main job)")
     p.add_argument("--policy", default="moo", help="shipped name or run folder (default: moo)")
-    p.add_argument("--detector", default="miniowl", help="detector name or weights folder (default: miniowl)")
+    p.add_argument("--detector", help="detector name or weights folder (default: the one the policy trained with)")
     p.add_argument("--seeds", type=int, default=20, help="run seeds 0..N-1 (default 20)")
     args = p.parse_args(argv)
     if args.seeds < 1:
