@@ -307,7 +307,7 @@ def ranked_detections(detector, rgb: np.ndarray, descriptions: list[str], top_k:
                          f"detector (e.g. miniowl); detector {detector!r} gives none")
     det = get_detector(detector) if isinstance(detector, str) else detector
     # the shipped miniowl's found / not-found threshold (0) misses instances a bare noun matches less well
-    kw = {"threshold": SPATIAL_MINIOWL_THRESHOLD} if detector == "miniowl" else {}
+    kw = {"threshold": SPATIAL_MINIOWL_THRESHOLD} if is_miniowl(detector) else {}
     results = det.detect(check_image(rgb), [detector_prompt(d) for d in descriptions], top_k=top_k, **kw)
     return [[(d.box_xyxy, float(d.score)) for d in r.detections] for r in results]
 
@@ -324,11 +324,17 @@ SPATIAL_MINIOWL_THRESHOLD = -3.0
 SPATIAL_EXPANDED_MINIOWL_THRESHOLD = 0.0
 
 
+def is_miniowl(detector) -> bool:
+    """A shipped miniowl version by name (miniowl, miniowl-v2, miniowl-v5): the spatial thresholds
+    above are in its logits (measured on version 4, the default; version 5 on the same bench: README)."""
+    return isinstance(detector, str) and (detector == "miniowl" or detector.startswith("miniowl-"))
+
+
 def _found_score(detector) -> float:
     """The score above which a bare description's box counts where catalog names are asked too: for
     miniowl (asked down to SPATIAL_MINIOWL_THRESHOLD) its normal found threshold; any other detector
     was asked at its own threshold, so every box it returned."""
-    return float(1.0 / (1.0 + np.exp(-SPATIAL_EXPANDED_MINIOWL_THRESHOLD))) if detector == "miniowl" else -np.inf
+    return float(1.0 / (1.0 + np.exp(-SPATIAL_EXPANDED_MINIOWL_THRESHOLD))) if is_miniowl(detector) else -np.inf
 
 
 def _candidates(q: SpatialQuery, ranked: dict, found: float) -> list:
