@@ -501,16 +501,9 @@ def policy_detector(ref: str, detector: str | None = None) -> str:
         return detector
     if ref == "expert":
         return DEFAULT_DETECTOR
-    import json
+    from openmoo.policy import policy_record
 
-    from openmoo.checkpoint import CONFIG
-    from openmoo.policy import policy_folder
-
-    try:
-        meta = json.loads((policy_folder(ref) / CONFIG).read_text())
-    except (OSError, ValueError):
-        return DEFAULT_DETECTOR  # loading the policy says what is wrong with the folder
-    return (meta.get("detector") if isinstance(meta, dict) else None) or DEFAULT_DETECTOR
+    return policy_record(ref).get("detector") or DEFAULT_DETECTOR  # an unreadable folder: loading it says why
 
 
 def make_agent(ref: str, detector: str | None = None, queries: QuerySource | None = None):

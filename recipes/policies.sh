@@ -10,21 +10,25 @@
 #   recipes/policies.sh moo-nomask   # MOO with an all-zero mask (the no-grounding control)
 #
 # Environment: MOO (the command, default `moo`), WORKERS (default 2), STEPS (default 15000),
-# DETECTOR (moo and vima_like: the masks to train with, default miniowl, the shipped detector),
-# TRAIN_ARGS (more `moo train` options, e.g. TRAIN_ARGS="--lr 5e-4"; word-split), OBJECT_CROP (moo: the
-# object crop's size in pixels, default 32; 0 rebuilds the previous release, which has none).
+# DETECTOR (moo and vima_like: the masks to train with and to act with; default miniowl-v5 for moo,
+# miniowl, version 4, for vima_like), TRAIN_ARGS (more `moo train` options, e.g. TRAIN_ARGS="--lr 5e-4";
+# word-split), OBJECT_CROP (moo: the object crop's size in pixels, default 32; 0: none), COLOUR_JITTER
+# (moo: one random light per training window, default 0.5). DETECTOR=miniowl COLOUR_JITTER=0 rebuilds
+# the previous release; with OBJECT_CROP=0 as well, the one before it.
 set -euo pipefail
 name=${1:?usage: recipes/policies.sh moo|rt1|vima_like|moo-oracle|moo-nomask}
 MOO=${MOO:-moo}
 WORKERS=${WORKERS:-2}
 STEPS=${STEPS:-15000}
 OBJECT_CROP=${OBJECT_CROP:-32}
-# MOO and VIMA-like train with the shipped miniowl's masks (version 4) and are evaluated with it;
-# the release before this one trained MOO with version 2's (DETECTOR=miniowl-v2 rebuilds that).
+COLOUR_JITTER=${COLOUR_JITTER:-0.5}
+# Each policy is evaluated with the detector whose masks it trained on: MOO miniowl version 5
+# (miniowl-v5), VIMA-like version 4 (miniowl); an earlier MOO release trained with version 2's
+# (DETECTOR=miniowl-v2 OBJECT_CROP=0 COLOUR_JITTER=0 rebuilds that recipe).
 case "$name" in
-  moo)        kind=moo;       detector=${DETECTOR:-miniowl}; eval_detector=miniowl ;;
+  moo)        kind=moo;       detector=${DETECTOR:-miniowl-v5}; eval_detector=$detector ;;
   rt1)        kind=rt1;       detector=miniowl;    eval_detector=miniowl ;;  # RT-1 reads no mask; the detector is not used
-  vima_like)  kind=vima_like; detector=${DETECTOR:-miniowl}; eval_detector=miniowl ;;
+  vima_like)  kind=vima_like; detector=${DETECTOR:-miniowl}; eval_detector=$detector ;;
   moo-oracle) kind=moo;       detector=oracle;     eval_detector=oracle ;;
   moo-nomask) kind=moo;       detector=none;       eval_detector=none ;;  # no boxes either: the lift tokens read zeros
   *) echo "unknown recipe $name: moo, rt1, vima_like, moo-oracle or moo-nomask" >&2; exit 2 ;;
@@ -36,17 +40,18 @@ $MOO collect --out data/val --mix paper --episodes 300 --workers "$WORKERS" --se
 
 # 2. behaviour cloning, one frame of history and the gripper token, validation every 1000 steps;
 #    MOO's dot tokens also read where each object stands (--lift-tokens: its box lifted onto the table),
-#    and the shipped MOO a full-resolution crop around its first object's dot (--object-crop 32). The
-#    controls were measured with the release before the crop, so they keep that recipe (give them the
-#    crop with TRAIN_ARGS="--object-crop 32")
+#    and the shipped MOO a full-resolution crop around its first object's dot (--object-crop 32) and one
+#    random light per window (--colour-jitter 0.5). The controls were measured with the release before
+#    the crop, so they keep that recipe (give them the crop with TRAIN_ARGS="--object-crop 32")
 run=runs/$name
 lift=()
 [ "$kind" = moo ] && lift=(--lift-tokens)
 [ "$name" = moo ] && [ "$OBJECT_CROP" != 0 ] && lift+=(--object-crop "$OBJECT_CROP")
+[ "$name" = moo ] && [ "$COLOUR_JITTER" != 0 ] && lift+=(--colour-jitter "$COLOUR_JITTER")
 resume=()
 [ -f "$run/train_state.pt" ] && resume=(--resume)
 $MOO train --data data/paper10k --val-data data/val --policy "$kind" --preset moo-cpu --history 1 --gripper-token "${lift[@]}" --steps "$STEPS" \
   --batch 32 --threads 2 --save-every 500 --keep-every 2500 --val-every 1000 --detector "$detector" --out "$run" "${resume[@]}" ${TRAIN_ARGS:-}
 
-# 3. closed loop: five skills x three splits x 50 episodes, with the shipped detector (the controls: their own mask source)
+# 3. closed loop: five skills x three splits x 50 episodes, with the detector each trained with (the controls: their own mask source)
 $MOO eval --policy "$run" --skills all --episodes 50 --workers "$WORKERS" --detector "$eval_detector" --out "results/$name"

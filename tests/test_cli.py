@@ -32,7 +32,9 @@ def test_run_with_the_shipped_policy_and_detector(tmp_path, capsys):
     code = main(["run", "pick purple eggplant", "--seed", "0", "--video", str(video), "--json"])
     res = json.loads(capsys.readouterr().out)
     assert code == (0 if res["success"] else 1)
-    assert res["policy"] == "moo" and res["detector"] == "miniowl" and res["steps"] > 0
+    from openmoo.episode import policy_detector
+
+    assert res["policy"] == "moo" and res["detector"] == policy_detector("moo") and res["steps"] > 0
     assert res["detections"]["purple eggplant"] is not None
     assert video.stat().st_size > 10_000 and (tmp_path / "run.png").exists()
 

@@ -8,7 +8,8 @@
 Backends: ``oracle`` (ground truth from segmentation: build ``OracleDetector(seg, names)``),
 ``owlvit`` / ``owlv2`` (Hugging Face transformers, real weights from a folder or the hub cache),
 ``miniowl`` (the compact OWL-ViT-style detector trained here on simulator renders, version 4;
-``miniowl-v2`` its previous version, ``miniowl-v5`` its next, trained with recoloured catalog shapes).
+``miniowl-v2`` its previous version, ``miniowl-v5`` its next, trained with recoloured catalog shapes,
+whose masks the shipped MOO trains and acts with).
 """
 
 from __future__ import annotations
@@ -52,8 +53,8 @@ def _miniowl_v5(**kw):
     return MiniOwlDetector.load(path=shipped_folder(SHIPPED_V5), **kw)
 
 
-# miniowl: version 4, the policies' masks; miniowl-v2 the version before it; miniowl-v5 the next one
-# (better zero-shot, not yet the default: the policies trained with version 4's masks)
+# miniowl: version 4, the default (VIMA-like's masks); miniowl-v2 the version before it; miniowl-v5 the
+# next one (better zero-shot; the shipped MOO trains and acts with it, as its checkpoint records)
 DETECTORS: dict[str, Callable[..., Detector]] = {"owlvit": _owlvit, "owlv2": _owlv2, "miniowl": _miniowl, "miniowl-v2": _miniowl_v2,
                                                  "miniowl-v5": _miniowl_v5}
 

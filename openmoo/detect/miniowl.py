@@ -28,7 +28,7 @@ NAME = "miniowl"
 FORMAT_VERSION = 1
 SHIPPED = "weights/miniowl"  # inside openmoo/detect/
 SHIPPED_V2 = "weights/miniowl-v2"  # the previous shipped version, whose masks the shipped MOO policy learnt from
-SHIPPED_V5 = "weights/miniowl-v5"  # the next version (recoloured catalog shapes), shipped beside the default, not yet its replacement
+SHIPPED_V5 = "weights/miniowl-v5"  # the next version (recoloured catalog shapes), beside the default; the shipped MOO's masks
 
 
 def shipped_folder(name: str = SHIPPED) -> Path:

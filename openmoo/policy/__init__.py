@@ -166,6 +166,18 @@ def policy_folder(ref: str | Path) -> Path:
     return WEIGHTS / str(ref) if str(ref) in shipped_policies() else Path(ref)
 
 
+def policy_record(ref: str | Path) -> dict:
+    """How a shipped policy or checkpoint folder was trained (its config.json less the architecture:
+    command, dataset, detector, ...), read without loading the weights; {} where there is none."""
+    from openmoo.checkpoint import CONFIG
+
+    try:
+        meta = json.loads((policy_folder(ref) / CONFIG).read_text())
+    except (OSError, ValueError):
+        return {}
+    return {k: v for k, v in meta.items() if k != "config"} if isinstance(meta, dict) else {}
+
+
 def load_named(ref: str | Path, device: str = "cpu") -> TokenPolicy:
     """A shipped policy by name (moo, rt1, vima_like) or a checkpoint folder."""
     ref = str(ref)
@@ -190,6 +202,7 @@ __all__ = [
     "load_policy",
     "make_policy",
     "policy_folder",
+    "policy_record",
     "preset",
     "register_policy",
     "save_policy",
