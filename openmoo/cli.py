@@ -82,7 +82,7 @@ def _run(args) -> int:
         print(f"{res['instruction']!r} with {res['policy']}: {'SUCCESS' if res['success'] else 'FAILURE'} "
               f"after {res['steps']} steps ({res['reason']})")
         for box, query in zip(res.get("detections", {}).values(), res.get("queries", [])):
-            print(f"  {res.get('detector', args.detector)}: {query!r} {'not found' if box is None else f'box {box}'}")
+            print(f"  {res['detector']}: {query!r} {'not found' if box is None else f'box {box}'}")
         for name, (x, y) in res.get("clicks", {}).items():
             print(f"  click: {name!r} at {x:g},{y:g} (the mask's dot)")
         if "video" in res:

@@ -395,10 +395,13 @@ class PolicyAgent:
     the first frame and the box centres become the mask (``oracle``: the simulator's segmentation;
     ``none``: an all-zero mask, the no-grounding control). ``queries`` says how the objects are
     named to the detector (default :func:`text_queries`; see the query sources above). Without a
-    ``detector``, the one whose masks the policy trained on (:func:`trained_detector`)."""
+    ``detector``, the one whose masks the policy trained on (``openmoo.policy.trained_detector``)."""
 
     def __init__(self, policy, detector: str | None = None, name: str | None = None, queries: QuerySource | None = None):
-        detector = detector or trained_detector(policy)
+        if not detector:
+            from openmoo.policy import trained_detector
+
+            detector = trained_detector(getattr(policy, "meta", {}))
         if queries is not None and queries is not text_queries and detector == NO_MASK:
             raise ValueError(f"detector {NO_MASK!r} (the no-mask control) reads no queries; give it none")
         self.policy, self.detector = policy, detector
@@ -483,27 +486,18 @@ def policy_label(ref: str) -> str:
     return Path(ref).name if os.sep in ref or Path(ref).exists() else ref
 
 
-DEFAULT_DETECTOR = "miniowl"  # the mask source of a policy that records none (it reads no mask, or predates the record)
-
-
-def trained_detector(policy) -> str:
-    """The mask source a policy runs with when none is named: the detector whose masks it trained on
-    (its checkpoint's ``detector``, as `moo train --detector` recorded it), else miniowl. A policy
-    evaluated with another detector's masks than its training's is a different experiment, so that
-    takes a ``--detector``."""
-    return getattr(policy, "meta", {}).get("detector") or DEFAULT_DETECTOR
-
-
 def policy_detector(ref: str, detector: str | None = None) -> str:
-    """``detector``, or else the one the policy ``ref`` (a shipped name, a checkpoint folder, or
-    ``expert``) trained with (:func:`trained_detector`)."""
+    """``detector``, or else the one whose masks the policy ``ref`` (a shipped name, a checkpoint
+    folder, or ``expert``) trained on, as `moo train --detector` recorded it
+    (``openmoo.policy.trained_detector``). A policy evaluated with another detector's masks than its
+    training's is a different experiment, so that takes a ``--detector``."""
     if detector:
         return detector
+    from openmoo.policy import DEFAULT_DETECTOR, policy_record, trained_detector
+
     if ref == "expert":
         return DEFAULT_DETECTOR
-    from openmoo.policy import policy_record
-
-    return policy_record(ref).get("detector") or DEFAULT_DETECTOR  # an unreadable folder: loading it says why
+    return trained_detector(policy_record(ref))  # an unreadable folder: {} here, and loading it says why
 
 
 def make_agent(ref: str, detector: str | None = None, queries: QuerySource | None = None):

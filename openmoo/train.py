@@ -31,8 +31,8 @@ import torch
 
 from openmoo.argtypes import non_negative_float, non_negative_int, positive_float, positive_int
 from openmoo.data.dataset import Dataset, tall_targets
-from openmoo.policy import (POLICY_CLASSES, PRESETS, TokenPolicy, load_encoder, load_policy, make_policy, preset, save_policy,
-                            train_seconds)
+from openmoo.policy import (DEFAULT_DETECTOR, POLICY_CLASSES, PRESETS, TokenPolicy, load_encoder, load_policy, make_policy, preset,
+                            save_policy, train_seconds)
 from openmoo.windows import METRICS, ValidationSet, WindowSource, dataset_groundings, dataset_langs, episode_labels
 
 
@@ -258,7 +258,6 @@ class TrainingError(RuntimeError):
 
 
 STATE = "train_state.pt"
-DEFAULT_DETECTOR = "miniowl"  # the masks of a new run that names no --detector
 # the flags that define the model; on --resume they must agree with the checkpoint (or be left out)
 MODEL_FLAGS = {"policy": "moo", "preset": "moo-cpu", "history": 6, "gripper_token": False, "chunk": 1, "proprio_bands": 0,
                "gripper_crop": 0, "object_crop": 0, "aux_goal": 0.0, "box_tokens": False, "lift_tokens": False}

@@ -166,6 +166,17 @@ def policy_folder(ref: str | Path) -> Path:
     return WEIGHTS / str(ref) if str(ref) in shipped_policies() else Path(ref)
 
 
+# the mask source of a new run that names no --detector, and of a checkpoint that records none (it
+# reads no mask, or predates the record): the shipped miniowl's default version
+DEFAULT_DETECTOR = "miniowl"
+
+
+def trained_detector(record: dict) -> str:
+    """The detector whose masks a policy trained on, from its training record (``policy.meta`` or
+    :func:`policy_record`), else :data:`DEFAULT_DETECTOR`."""
+    return record.get("detector") or DEFAULT_DETECTOR
+
+
 def policy_record(ref: str | Path) -> dict:
     """How a shipped policy or checkpoint folder was trained (its config.json less the architecture:
     command, dataset, detector, ...), read without loading the weights; {} where there is none."""
@@ -195,6 +206,7 @@ __all__ = [
     "POLICY_CLASSES",
     "PRESETS",
     "CheckpointError",
+    "DEFAULT_DETECTOR",
     "PolicyConfig",
     "TokenPolicy",
     "load_encoder",
@@ -206,6 +218,7 @@ __all__ = [
     "preset",
     "register_policy",
     "save_policy",
+    "trained_detector",
     "shipped_policies",
     "train_seconds",
 ]
