@@ -29,8 +29,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from openmoo.argtypes import non_negative_float, non_negative_int, positive_float, positive_int
-from openmoo.data.dataset import Dataset, tall_targets
+from openmoo.argtypes import non_negative_float, non_negative_int, positive_float, positive_int, skill_weight
+from openmoo.data.dataset import Dataset, skill_weights, tall_targets
 from openmoo.policy import (DEFAULT_DETECTOR, POLICY_CLASSES, PRESETS, TokenPolicy, load_encoder, load_policy, make_policy, preset,
                             save_policy, train_seconds)
 from openmoo.windows import METRICS, ValidationSet, WindowSource, dataset_groundings, dataset_langs, episode_labels
@@ -59,6 +59,7 @@ def train(args: argparse.Namespace) -> Path:
         torch.set_num_threads(args.threads)
     out = Path(args.out)
     device = "cuda" if torch.cuda.is_available() and not args.cpu else "cpu"
+    args.skill_weight = _skill_weight_dict(getattr(args, "skill_weight", None))
 
     policy, step, optimizer_state = _start(args, out, device)
     cfg = policy.config
@@ -85,6 +86,16 @@ def train(args: argparse.Namespace) -> Path:
         if rank == 0:
             print(f"--tall-weight {args.tall_weight:g}: {int(tall.sum())} of {len(tall)} episodes have a tall first object",
                   file=sys.stderr)
+    if args.skill_weight:
+        by_skill = np.concatenate([skill_weights(d, args.skill_weight) for d in datasets])
+        weights = by_skill if weights is None else weights * by_skill
+        if rank == 0:
+            counts = {s: sum(m["skill"] == s for d in datasets for m in d.metas) for s in args.skill_weight}
+            print("--skill-weight: " + ", ".join(f"{s} x{w:g} ({counts[s]} episodes)" for s, w in args.skill_weight.items()),
+                  file=sys.stderr)
+            if not any(counts.values()):
+                raise ValueError(f"--skill-weight names {', '.join(args.skill_weight)}, but the data holds no episode of "
+                                 + ("it" if len(args.skill_weight) == 1 else "them"))
     val = None
     if args.val_data and rank == 0:
         val = ValidationSet(args.val_data, policy, args.detector, max_windows=args.val_windows)
@@ -226,6 +237,18 @@ def _jitter(text: str) -> float:
     return v
 
 
+def _skill_weight_dict(pairs) -> dict[str, float] | None:
+    """--skill-weight's (skill, weight) pairs as a dict; a skill named twice is refused. None: left out."""
+    if pairs is None or isinstance(pairs, dict):
+        return pairs
+    weights: dict[str, float] = {}
+    for name, w in pairs:
+        if name in weights:
+            raise ValueError(f"--skill-weight names {name} twice ({name}={weights[name]:g} and {name}={w:g}); give each skill once")
+        weights[name] = float(w)
+    return weights
+
+
 def _meta(policy, step: int, args, datasets: list[Dataset], seconds: float) -> dict:
     """What a checkpoint's config.json says about how it was made."""
     return {
@@ -235,6 +258,7 @@ def _meta(policy, step: int, args, datasets: list[Dataset], seconds: float) -> d
         "data_share": args.data_share,
         "failed_steps": args.failed_steps,
         "tall_weight": args.tall_weight or 1.0,
+        "skill_weight": dict(args.skill_weight or {}),
         "encoder_lr_scale": args.encoder_lr_scale if args.encoder_lr_scale is not None else 1.0,
         "detector": args.detector if policy.uses_mask else None,
         "steps": step,
@@ -316,7 +340,8 @@ def _start(args, out: Path, device: str):
 
 def _check_flags(args, policy, out: Path) -> None:
     """--resume with a model flag that contradicts the checkpoint is refused (it would be ignored), and
-    so is a --tall-weight other than the run's (it would change the data order); left out, it is the run's."""
+    so is a --tall-weight or --skill-weight other than the run's (it would change the data order); left
+    out, it is the run's."""
     cfg = policy.config
     given = {f: getattr(args, f) for f in MODEL_FLAGS if getattr(args, f) is not None}
     wrong = []
@@ -358,6 +383,13 @@ def _check_flags(args, policy, out: Path) -> None:
             setattr(args, attr, ran)
         elif getattr(args, attr) != ran:
             wrong.append(f"--{attr.replace('_', '-')} {getattr(args, attr):g} (the run has {ran:g})")
+    ran_skills = {k: float(v) for k, v in (policy.meta.get("skill_weight") or {}).items()}
+    if args.skill_weight is None:
+        args.skill_weight = ran_skills
+    elif args.skill_weight != ran_skills:
+        given_text = " ".join(f"{k}={v:g}" for k, v in args.skill_weight.items())
+        ran_text = " ".join(f"{k}={v:g}" for k, v in ran_skills.items()) or "none"
+        wrong.append(f"--skill-weight {given_text} (the run has {ran_text})")
     if wrong:
         raise TrainingError(f"{out}: --resume continues the run as it was made, but " + "; ".join(wrong)
                             + ". Leave these flags out, or start a new run with another --out")
@@ -394,6 +426,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--tall-weight", type=positive_float, metavar="W",
                    help="draw windows of episodes whose first object is tall (its shape >= 10 cm high: cans, bottles, cereal "
                         "boxes) W times as often per step (default 1)")
+    p.add_argument("--skill-weight", type=skill_weight, nargs="+", metavar="SKILL=W",
+                   help="draw windows of this skill's episodes W times as often per step, e.g. place_upright=2 "
+                        "(default: every skill 1; multiplies --tall-weight)")
     p.add_argument("--policy", choices=list(POLICY_CLASSES), help="policy kind (default moo)")
     p.add_argument("--preset", help=f"size preset (default moo-cpu): {', '.join(PRESETS)}")
     p.add_argument("--history", type=positive_int, help="frames per window (default 6; the expert needs only the current one)")

@@ -149,6 +149,46 @@ def test_tall_weight_draws_episodes_of_tall_objects_more_often(data, tmp_path):
     assert r.returncode != 0 and "--tall-weight: expected a finite number > 0" in r.stderr
 
 
+def test_skill_weight_draws_one_skills_episodes_more_often_and_is_recorded(tmp_path):
+    import numpy as np
+
+    from openmoo.data import Dataset
+    from openmoo.data.dataset import skill_weights
+    from openmoo.windows import WindowSource
+
+    data = tmp_path / "d"  # seed 1's first two slots: a pick and a move-near
+    collect(data, make_plan(["pick", "move_near"], "core", None, seed=1), 2, progress=False)
+    ds = Dataset(data)
+    skills = [m["skill"] for m in ds.metas]
+    assert set(skills) == {"pick", "move_near"}
+    weights = skill_weights(ds, {"move_near": 3.0, "knock_over": 5.0})  # a skill the data lacks changes nothing
+    assert weights.tolist() == [3.0 if s == "move_near" else 1.0 for s in skills]
+    masks = [np.zeros((128, 128), np.float32)] * len(ds)
+    langs = np.repeat(np.arange(len(ds), dtype=np.float32)[:, None], 384, 1)  # the window's lang names its episode
+    source = WindowSource([str(data)], 1, masks, langs, seed=0, augment=False, weights=weights)
+    drawn = np.bincount([int(item["lang"][0]) for _, item in zip(range(3000), source)], minlength=len(ds)) / 3000
+    want = np.array([ds.episode(i).steps for i in range(len(ds))], float) * weights
+    np.testing.assert_allclose(drawn, want / want.sum(), atol=0.03)
+
+    out = tmp_path / "moo"  # the weights train() built, recorded in the run; a resume that would change them is refused
+    r = subprocess.run(_train_cmd(data, out, "--detector", "oracle", "--steps", "2", "--skill-weight", "move_near=3"), check=True,
+                       capture_output=True, text=True)
+    assert f"--skill-weight: move_near x3 ({skills.count('move_near')} episodes)" in r.stderr
+    assert json.loads((out / "config.json").read_text())["skill_weight"] == {"move_near": 3.0}
+    r = subprocess.run(_train_cmd(data, out, "--detector", "oracle", "--resume", "--skill-weight", "move_near=2"), capture_output=True,
+                       text=True)
+    assert r.returncode != 0 and "--skill-weight move_near=2 (the run has move_near=3)" in r.stderr
+    subprocess.run(_train_cmd(data, out, "--resume"), check=True, capture_output=True)  # left out: the run's
+    meta = json.loads((out / "config.json").read_text())
+    assert meta["steps"] == 4 and meta["skill_weight"] == {"move_near": 3.0}
+    for bad, said in ((["fly=2"], "unknown skill 'fly'"), (["pick=0"], "expected a finite number > 0 after pick="),
+                      (["pick"], "expected SKILL=W"), (["pick=2", "pick=3"], "names pick twice"),
+                      (["place_upright=2"], "the data holds no episode of it")):
+        r = subprocess.run(_train_cmd(data, tmp_path / "bad", "--detector", "oracle", "--overwrite", "--skill-weight", *bad),
+                           capture_output=True, text=True)
+        assert r.returncode != 0 and said in r.stderr and "Traceback" not in r.stderr, (bad, r.stderr[-500:])
+
+
 def test_box_sizes_in_training_are_the_ones_the_agent_gives_when_acting_in_the_same_scene(data):
     """Training reads box sizes from the cached first-frame detections; acting, from PolicyAgent's
     detection on the first frame: the same scene must give the same sizes (oracle boxes)."""

@@ -223,6 +223,12 @@ def tall_targets(ds: Dataset) -> np.ndarray:
     return np.array([meta["skill"] in TALL_GRASPS and tall(meta["targets"][0]) for meta in ds.metas], bool)
 
 
+def skill_weights(ds: Dataset, weights: dict[str, float]) -> np.ndarray:
+    """float per episode: its skill's weight in ``weights`` (1 for a skill not named), for
+    ``moo train --skill-weight``."""
+    return np.array([float(weights.get(meta["skill"], 1.0)) for meta in ds.metas])
+
+
 def tall_objects():
     """A function: catalog object id -> whether its shape stands at least ``TALL_M`` high in its own
     frame (False for an id the default catalog does not hold); heights are looked up once each."""
