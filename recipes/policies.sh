@@ -12,8 +12,8 @@
 # Environment: MOO (the command, default `moo`), WORKERS (default 2), STEPS (default 15000),
 # DETECTOR (moo and vima_like: the masks to train with and to act with; default miniowl-v5 for moo,
 # miniowl, version 4, for vima_like), TRAIN_ARGS (more `moo train` options, e.g. TRAIN_ARGS="--lr 5e-4";
-# word-split), OBJECT_CROP (moo: the object crop's size in pixels, default 32; 0: none), COLOUR_JITTER
-# (moo: one random light per training window, default 0.5). DETECTOR=miniowl COLOUR_JITTER=0 rebuilds
+# word-split), OBJECT_CROP (moo and moo-oracle: the object crop's size in pixels, default 32; 0: none), COLOUR_JITTER
+# (moo and moo-oracle: one random light per training window, default 0.5). DETECTOR=miniowl COLOUR_JITTER=0 rebuilds
 # the previous release; with OBJECT_CROP=0 as well, the one before it.
 set -euo pipefail
 name=${1:?usage: recipes/policies.sh moo|rt1|vima_like|moo-oracle|moo-nomask}
@@ -41,13 +41,16 @@ $MOO collect --out data/val --mix paper --episodes 300 --workers "$WORKERS" --se
 # 2. behaviour cloning, one frame of history and the gripper token, validation every 1000 steps;
 #    MOO's dot tokens also read where each object stands (--lift-tokens: its box lifted onto the table),
 #    and the shipped MOO a full-resolution crop around its first object's dot (--object-crop 32) and one
-#    random light per window (--colour-jitter 0.5). The controls were measured with the release before
-#    the crop, so they keep that recipe (give them the crop with TRAIN_ARGS="--object-crop 32")
+#    random light per window (--colour-jitter 0.5). The oracle control has the shipped recipe (its
+#    masks aside); the no-mask control was measured with the release before the crop, so it keeps that
+#    recipe (give it the crop with TRAIN_ARGS="--object-crop 32 --colour-jitter 0.5")
 run=runs/$name
 lift=()
 [ "$kind" = moo ] && lift=(--lift-tokens)
-[ "$name" = moo ] && [ "$OBJECT_CROP" != 0 ] && lift+=(--object-crop "$OBJECT_CROP")
-[ "$name" = moo ] && [ "$COLOUR_JITTER" != 0 ] && lift+=(--colour-jitter "$COLOUR_JITTER")
+if [ "$name" = moo ] || [ "$name" = moo-oracle ]; then
+  [ "$OBJECT_CROP" != 0 ] && lift+=(--object-crop "$OBJECT_CROP")
+  [ "$COLOUR_JITTER" != 0 ] && lift+=(--colour-jitter "$COLOUR_JITTER")
+fi
 resume=()
 [ -f "$run/train_state.pt" ] && resume=(--resume)
 $MOO train --data data/paper10k --val-data data/val --policy "$kind" --preset moo-cpu --history 1 --gripper-token "${lift[@]}" --steps "$STEPS" \
