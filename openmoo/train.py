@@ -89,13 +89,13 @@ def train(args: argparse.Namespace) -> Path:
     if args.skill_weight:
         by_skill = np.concatenate([skill_weights(d, args.skill_weight) for d in datasets])
         weights = by_skill if weights is None else weights * by_skill
+        counts = {s: sum(m["skill"] == s for d in datasets for m in d.metas) for s in args.skill_weight}
+        if not any(counts.values()):  # every rank: none may go on alone
+            raise ValueError(f"--skill-weight names {', '.join(args.skill_weight)}, but the data holds no episode of "
+                             + ("it" if len(args.skill_weight) == 1 else "them"))
         if rank == 0:
-            counts = {s: sum(m["skill"] == s for d in datasets for m in d.metas) for s in args.skill_weight}
             print("--skill-weight: " + ", ".join(f"{s} x{w:g} ({counts[s]} episodes)" for s, w in args.skill_weight.items()),
                   file=sys.stderr)
-            if not any(counts.values()):
-                raise ValueError(f"--skill-weight names {', '.join(args.skill_weight)}, but the data holds no episode of "
-                                 + ("it" if len(args.skill_weight) == 1 else "them"))
     val = None
     if args.val_data and rank == 0:
         val = ValidationSet(args.val_data, policy, args.detector, max_windows=args.val_windows)

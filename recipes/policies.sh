@@ -13,8 +13,10 @@
 # DETECTOR (moo and vima_like: the masks to train with and to act with; default miniowl-v5 for moo,
 # miniowl, version 4, for vima_like), TRAIN_ARGS (more `moo train` options, e.g. TRAIN_ARGS="--lr 5e-4";
 # word-split), OBJECT_CROP (moo and moo-oracle: the object crop's size in pixels, default 32; 0: none), COLOUR_JITTER
-# (moo and moo-oracle: one random light per training window, default 0.5). DETECTOR=miniowl COLOUR_JITTER=0 rebuilds
-# the previous release; with OBJECT_CROP=0 as well, the one before it.
+# (moo and moo-oracle: one random light per training window, default 0.5), SKILL_WEIGHT (moo: a skill
+# drawn more often, default place_upright=2; none: every skill by its steps). SKILL_WEIGHT=none rebuilds
+# the previous release; DETECTOR=miniowl COLOUR_JITTER=0 as well the one before it; with OBJECT_CROP=0
+# as well, the one before that.
 set -euo pipefail
 name=${1:?usage: recipes/policies.sh moo|rt1|vima_like|moo-oracle|moo-nomask}
 MOO=${MOO:-moo}
@@ -22,6 +24,7 @@ WORKERS=${WORKERS:-2}
 STEPS=${STEPS:-15000}
 OBJECT_CROP=${OBJECT_CROP:-32}
 COLOUR_JITTER=${COLOUR_JITTER:-0.5}
+SKILL_WEIGHT=${SKILL_WEIGHT:-place_upright=2}
 # Each policy is evaluated with the detector whose masks it trained on: MOO miniowl version 5
 # (miniowl-v5), VIMA-like version 4 (miniowl); an earlier MOO release trained with version 2's
 # (DETECTOR=miniowl-v2 OBJECT_CROP=0 COLOUR_JITTER=0 rebuilds that recipe).
@@ -41,8 +44,9 @@ $MOO collect --out data/val --mix paper --episodes 300 --workers "$WORKERS" --se
 # 2. behaviour cloning, one frame of history and the gripper token, validation every 1000 steps;
 #    MOO's dot tokens also read where each object stands (--lift-tokens: its box lifted onto the table),
 #    and the shipped MOO a full-resolution crop around its first object's dot (--object-crop 32) and one
-#    random light per window (--colour-jitter 0.5). The oracle control has the shipped recipe (its
-#    masks aside); the no-mask control was measured with the release before the crop, so it keeps that
+#    random light per window (--colour-jitter 0.5), place-upright drawn twice as often
+#    (--skill-weight place_upright=2). The oracle control has the previous release's recipe (the object
+#    crop and the jitter, no skill weight; its masks aside); the no-mask control was measured with the release before the crop, so it keeps that
 #    recipe (give it the crop with TRAIN_ARGS="--object-crop 32 --colour-jitter 0.5")
 run=runs/$name
 lift=()
@@ -51,6 +55,7 @@ if [ "$name" = moo ] || [ "$name" = moo-oracle ]; then
   [ "$OBJECT_CROP" != 0 ] && lift+=(--object-crop "$OBJECT_CROP")
   [ "$COLOUR_JITTER" != 0 ] && lift+=(--colour-jitter "$COLOUR_JITTER")
 fi
+[ "$name" = moo ] && [ "$SKILL_WEIGHT" != none ] && lift+=(--skill-weight "$SKILL_WEIGHT")
 resume=()
 [ -f "$run/train_state.pt" ] && resume=(--resume)
 $MOO train --data data/paper10k --val-data data/val --policy "$kind" --preset moo-cpu --history 1 --gripper-token "${lift[@]}" --steps "$STEPS" \
