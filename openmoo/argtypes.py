@@ -47,15 +47,11 @@ def positive_float(text: str) -> float:
     return _float_above(text, 0.0, True, "a finite number > 0")
 
 
-def skill_weight(text: str) -> tuple[str, float]:
-    """``SKILL=W`` (--skill-weight): a registered skill's name and a weight above 0."""
-    from openmoo.sim.skills import SKILLS
-
+def name_weight(text: str) -> tuple[str, float]:
+    """``NAME=W`` (--skill-weight): a name and a weight above 0 (the caller checks the name)."""
     name, sep, weight = text.partition("=")
-    if not sep:
+    if not sep or not name.strip():
         raise argparse.ArgumentTypeError(f"expected SKILL=W such as place_upright=2, got {text!r}")
-    if name.strip() not in SKILLS:
-        raise argparse.ArgumentTypeError(f"unknown skill {name.strip()!r} in {text!r}; skills: {', '.join(SKILLS)}")
     return name.strip(), _float_above(weight, 0.0, True, f"a finite number > 0 after {name.strip()}=")
 
 

@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from openmoo.argtypes import non_negative_float, non_negative_int, positive_float, positive_int, skill_weight
+from openmoo.argtypes import name_weight, non_negative_float, non_negative_int, positive_float, positive_int
 from openmoo.data.dataset import Dataset, skill_weights, tall_targets
 from openmoo.policy import (DEFAULT_DETECTOR, POLICY_CLASSES, PRESETS, TokenPolicy, load_encoder, load_policy, make_policy, preset,
                             save_policy, train_seconds)
@@ -238,11 +238,16 @@ def _jitter(text: str) -> float:
 
 
 def _skill_weight_dict(pairs) -> dict[str, float] | None:
-    """--skill-weight's (skill, weight) pairs as a dict; a skill named twice is refused. None: left out."""
-    if pairs is None or isinstance(pairs, dict):
-        return pairs
+    """--skill-weight's (skill, weight) pairs as a dict; an unknown skill, or one named twice, is refused.
+    None: left out."""
+    from openmoo.sim.skills import SKILLS
+
+    if pairs is None:
+        return None
     weights: dict[str, float] = {}
-    for name, w in pairs:
+    for name, w in (pairs.items() if isinstance(pairs, dict) else pairs):
+        if name not in SKILLS:
+            raise ValueError(f"--skill-weight {name}={w:g}: unknown skill {name!r}; skills: {', '.join(SKILLS)}")
         if name in weights:
             raise ValueError(f"--skill-weight names {name} twice ({name}={weights[name]:g} and {name}={w:g}); give each skill once")
         weights[name] = float(w)
@@ -426,7 +431,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--tall-weight", type=positive_float, metavar="W",
                    help="draw windows of episodes whose first object is tall (its shape >= 10 cm high: cans, bottles, cereal "
                         "boxes) W times as often per step (default 1)")
-    p.add_argument("--skill-weight", type=skill_weight, nargs="+", metavar="SKILL=W",
+    p.add_argument("--skill-weight", type=name_weight, nargs="+", metavar="SKILL=W",
                    help="draw windows of this skill's episodes W times as often per step, e.g. place_upright=2 "
                         "(default: every skill 1; multiplies --tall-weight)")
     p.add_argument("--policy", choices=list(POLICY_CLASSES), help="policy kind (default moo)")
