@@ -240,14 +240,14 @@ def _jitter(text: str) -> float:
 def _skill_weight_dict(pairs) -> dict[str, float] | None:
     """--skill-weight's (skill, weight) pairs as a dict; an unknown skill, or one named twice, is refused.
     None: left out."""
-    from openmoo.sim.skills import SKILLS
+    from openmoo.data.dataset import known_skills
 
     if pairs is None:
         return None
     weights: dict[str, float] = {}
     for name, w in (pairs.items() if isinstance(pairs, dict) else pairs):
-        if name not in SKILLS:
-            raise ValueError(f"--skill-weight {name}={w:g}: unknown skill {name!r}; skills: {', '.join(SKILLS)}")
+        if name not in known_skills():
+            raise ValueError(f"--skill-weight {name}={w:g}: unknown skill {name!r}; skills: {', '.join(known_skills())}")
         if name in weights:
             raise ValueError(f"--skill-weight names {name} twice ({name}={weights[name]:g} and {name}={w:g}); give each skill once")
         weights[name] = float(w)

@@ -223,6 +223,13 @@ def tall_targets(ds: Dataset) -> np.ndarray:
     return np.array([meta["skill"] in TALL_GRASPS and tall(meta["targets"][0]) for meta in ds.metas], bool)
 
 
+def known_skills() -> list[str]:
+    """The registered skills' names (``openmoo.sim.skills.SKILLS``), for checking ``--skill-weight``."""
+    from openmoo.sim.skills import SKILLS
+
+    return list(SKILLS)
+
+
 def skill_weights(ds: Dataset, weights: dict[str, float]) -> np.ndarray:
     """float per episode: its skill's weight in ``weights`` (1 for a skill not named), for
     ``moo train --skill-weight``."""
