@@ -244,10 +244,10 @@ def _skill_weight_dict(pairs) -> dict[str, float] | None:
 
     if pairs is None:
         return None
-    weights: dict[str, float] = {}
+    skills, weights = known_skills(), {}
     for name, w in (pairs.items() if isinstance(pairs, dict) else pairs):
-        if name not in known_skills():
-            raise ValueError(f"--skill-weight {name}={w:g}: unknown skill {name!r}; skills: {', '.join(known_skills())}")
+        if name not in skills:
+            raise ValueError(f"--skill-weight {name}={w:g}: unknown skill {name!r}; skills: {', '.join(skills)}")
         if name in weights:
             raise ValueError(f"--skill-weight names {name} twice ({name}={weights[name]:g} and {name}={w:g}); give each skill once")
         weights[name] = float(w)
