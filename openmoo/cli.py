@@ -52,7 +52,7 @@ def _catalog(args) -> int:
     for o in objs:
         sk = " ".join(short[s] + "".join(r[0] for r in roles) for s, roles in o.skills.items())
         print(f"{o.id:28s} {o.name:28s} {o.category:15s} {o.split:16s} {'yes' if o.eval_seen else '':5s} {sk}")
-    counts = {s: len(cat.split(s)) for s in SPLITS}
+    counts = {s: len(cat.split(s)) for s in SPLITS if s != "generated" or cat.split(s)}  # procedural objects: only when added
     print(f"\n{len(cat)} objects in {len(cat.categories)} categories; " + ", ".join(f"{k} {v}" for k, v in counts.items()))
     return 0
 
@@ -153,7 +153,8 @@ def _collect(args) -> int:
     _check_noise(args)
     plan = make_plan(args.skills.split(",") if args.skills else None, args.split, args.mix, seed=args.seed, noise=args.noise,
                      noise_near=args.noise_near, descent_slope=args.descent_slope, upright_yaw=args.upright_yaw,
-                     false_close=args.false_close, keep_failures=args.keep_failures, image_size=args.image_size, variant=args.variant)
+                     false_close=args.false_close, keep_failures=args.keep_failures, image_size=args.image_size, variant=args.variant,
+                     generated=args.generated)
     command = "moo " + " ".join(sys.argv[1:]) if sys.argv[0].endswith("moo") else ""
     st = collect(args.out, plan, args.episodes, workers=args.workers, command=command, ray=args.ray)
     print(f"{args.out}: {st['episodes']} new episodes ({st['skipped']} slots skipped after {plan.max_attempts} failed attempts) "
@@ -549,6 +550,9 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--upright-yaw", default="nearest", metavar="nearest|top", help=_UPRIGHT_YAW_HELP)
     c.add_argument("--false-close", type=float, default=0.0, metavar="P", help=_FALSE_CLOSE_HELP)
     c.add_argument("--keep-failures", action="store_true", help="also keep failed attempts, under DIR/failures")
+    c.add_argument("--generated", type=non_negative_int, default=0, metavar="N",
+                   help="with --split generated: the scenes' objects are N procedural objects (openmoo.catalog.procedural; "
+                        "new shapes, colours and names beyond the catalog, for pick and move-near), with core distractors")
     c.add_argument("--image-size", type=int, default=128)
     c.add_argument("--variant", default="default")
     c.set_defaults(fn=_collect)

@@ -207,3 +207,35 @@ def test_false_close_is_part_of_the_plan_and_the_meta(tmp_path):
     assert any(m["false_closed"] for m in metas)
     with pytest.raises(DatasetError, match="different plan"):
         collect(root, make_plan(["pick"], "train", None, seed=1, false_close=0.5), 2, progress=False)
+
+
+def test_generated_split_collects_procedural_objects(tmp_path):
+    """--split generated: the instruction's objects are the plan's procedural objects (new names and
+    shapes beyond the catalog), the count is part of the plan, and the bad combinations are refused."""
+    from openmoo.catalog import load_catalog
+    from openmoo.data.collect import generated_catalog
+
+    first, cat = generated_catalog(40)
+    assert len(cat) == len(load_catalog()) + 40 and first.split == "generated" and first.id in cat.objects
+    assert generated_catalog(5)[1].split("generated") == cat.split("generated")[:5]  # object k is the same for every N
+    assert load_catalog().split("generated") == []  # the default catalog holds none
+
+    root = tmp_path / "gen"
+    plan = make_plan(["pick", "move_near"], "generated", None, seed=2, generated=40)
+    assert plan.comparable()["generated"] == 40 and "generated" not in make_plan(["pick"], "train", None).comparable()
+    collect(root, plan, 3, progress=False)
+    ds = Dataset(root)
+    pool = {o.id: o.name for o in cat.split("generated")}
+    for m in ds.metas:
+        assert m["success"] and m["split"] == "generated"
+        assert all(t in pool for t in m["targets"]) and pool[m["targets"][0]] in m["instruction"]
+    with pytest.raises(DatasetError, match="different plan"):
+        collect(root, make_plan(["pick", "move_near"], "generated", None, seed=2, generated=41), 3, progress=False)
+    with pytest.raises(ValueError, match="needs --generated"):
+        make_plan(["pick"], "generated", None)
+    with pytest.raises(ValueError, match="needs --split generated"):
+        make_plan(["pick"], "train", None, generated=10)
+    with pytest.raises(ValueError, match="not with --mix"):
+        make_plan(None, "train", "paper", generated=10)
+    with pytest.raises(ValueError, match="knock_over cannot use --split generated"):
+        make_plan(["knock_over"], "generated", None, generated=10)

@@ -20,6 +20,8 @@ Splits
 ``unseen_object``   evaluation: new instances of training categories (~22)
 ``unseen_category`` evaluation: categories never seen in training (~25)
 ``open_world``      extra objects for the robustness evaluation
+``generated``       procedural objects (``openmoo.catalog.procedural``), training only; the default
+                    catalog holds none: ``moo collect --split generated --generated N`` adds them
 """
 
 from __future__ import annotations
@@ -40,7 +42,7 @@ from openmoo.catalog.shapes import COLORS, Shape, build_shape
 __all__ = ["BASE_SPLITS", "CATALOG_FORMAT", "EVAL_SPLITS", "ROLES", "SIZES", "SKILLS", "SPLITS", "Catalog", "CatalogError",
            "ObjectSpec", "check_choice", "load_catalog"]
 
-SPLITS = ("train", "core", "diverse", "seen", "unseen_object", "unseen_category", "open_world")
+SPLITS = ("train", "core", "diverse", "seen", "unseen_object", "unseen_category", "open_world", "generated")
 EVAL_SPLITS = ("seen", "unseen_object", "unseen_category")
 PACKAGE_FILE = "openmoo/catalog/objects.yaml"
 

@@ -63,6 +63,7 @@ class Plan:
     policy: str | None = None
     beta: float = 0.0  # share of steps the expert executes instead of the policy
     detector: str = "miniowl"  # the policy's masks
+    generated: int = 0  # split "generated": this many procedural objects (generated_catalog) make its pool
 
     def slot(self, k: int) -> tuple[str, str]:
         w = np.array([e[2] for e in self.entries], dtype=float)
@@ -86,22 +87,58 @@ class Plan:
             d.pop("upright_yaw")
         if not self.false_close:  # ... and before premature closes existed
             d.pop("false_close")
+        if not self.generated:  # ... and before procedural objects could be collected
+            d.pop("generated")
         return d
 
 
 def make_plan(skills: list[str] | None, split: str, mix: str | None, **kw) -> Plan:
     from openmoo.sim.skills import get_skill
 
+    generated = kw.get("generated", 0)
+    if generated < 0:
+        raise ValueError(f"--generated is a number of procedural objects, >= 0; got {generated}")
     if mix is not None:
         if mix not in MIXES:
             raise ValueError(f"unknown mix {mix!r}; valid: {', '.join(MIXES)}")
+        if generated:
+            raise ValueError(f"--generated {generated} goes with --split generated, not with --mix {mix}: collect the procedural "
+                             "objects' episodes into their own folder and train on both (moo train --data A B --data-share ...)")
         return Plan(entries=list(MIXES[mix]), mix=mix, **kw)
     check_choice("split", split, SPLITS)
+    if (split == "generated") != bool(generated):
+        raise ValueError("--split generated needs --generated N (how many procedural objects make the pool, e.g. 1000)"
+                         if generated == 0 else f"--generated {generated} needs --split generated (got --split {split})")
     if not skills:
         raise ValueError("give --skills or --mix")
     for s in skills:
         get_skill(s)
+    if split == "generated":
+        pool = generated_catalog(1)[0]
+        for s in skills:
+            if not pool.roles(s):
+                takes = ", ".join(sk for sk in pool.skills)
+                raise ValueError(f"procedural objects take part in {takes} only; --skills {s} cannot use --split generated")
     return Plan(entries=[(s, split, 1.0) for s in skills], **kw)
+
+
+GENERATOR_SEED = 1  # the procedural generator's seed for collected objects (object k of N is the same for every N)
+# Procedural kinds built like an evaluation object: the peg and the goblet use the builders of the
+# open-world chess piece and trophy (the robustness variant open_world_objects), so they stay out
+GENERATED_KINDS_LEFT_OUT = ("peg", "goblet")
+
+
+def generated_catalog(n: int):
+    """The default catalog plus ``n`` procedural objects (``openmoo.catalog.procedural``, generator
+    seed ``GENERATOR_SEED``, no kind of ``GENERATED_KINDS_LEFT_OUT``) as split "generated"; returns
+    (the first generated object, the catalog)."""
+    from openmoo.catalog import Catalog, load_catalog
+    from openmoo.catalog.procedural import generate_objects
+
+    base = load_catalog()
+    objs = generate_objects(GENERATOR_SEED, n, accept=lambda kind, colour: kind not in GENERATED_KINDS_LEFT_OUT)
+    cat = Catalog(list(base) + objs, name=f"{base.name}+generated{n}", version=base.version, category_names=base.category_names)
+    return objs[0], cat
 
 
 def dataset_header(plan: Plan, episodes: int, command: str) -> dict:
@@ -224,9 +261,11 @@ def _run_slot(job: tuple[str, dict, int], files: list) -> dict:
     root, plan_d, k = job
     plan = Plan(**{**plan_d, "entries": [tuple(e) for e in plan_d["entries"]]})
     skill, split = plan.slot(k)
-    key = (skill, split)
+    key = (skill, split, plan.generated)
     if key not in _ENVS:
-        _ENVS[key] = TabletopEnv(skill=skill, split=split, variant=plan.variant, image_size=plan.image_size, segmentation=False)
+        catalog = generated_catalog(plan.generated)[1] if split == "generated" else None
+        _ENVS[key] = TabletopEnv(skill=skill, split=split, variant=plan.variant, image_size=plan.image_size, segmentation=False,
+                                 catalog=catalog)
     env = _ENVS[key]
     if plan.policy is not None:
         return _relabel_slot(Path(root), plan, k, env, files)
