@@ -173,7 +173,7 @@ def _dagger(args) -> int:
     load_named(args.policy)  # a bad name or folder fails here, before any file is written
     plan = make_plan(args.skills.split(",") if args.skills else None, args.split, None if args.skills else args.mix, seed=args.seed,
                      max_attempts=1, policy=args.policy, beta=args.beta, detector=policy_detector(args.policy, args.detector),
-                     upright_yaw=args.upright_yaw)
+                     upright_yaw=args.upright_yaw, generated=args.generated)
     command = "moo " + " ".join(sys.argv[1:]) if sys.argv[0].endswith("moo") else ""
     st = collect(args.out, plan, args.episodes, workers=args.workers, command=command, ray=args.ray)
     print(f"{args.out}: {st['episodes']} relabelled rollouts ({st['skipped']} not started: an object was not found) in {st['seconds']:.0f} s; "
@@ -564,6 +564,8 @@ def build_parser() -> argparse.ArgumentParser:
     dg.add_argument("--mix", default="paper", help=f"which scenes: {_mixes()} (default paper), or --skills/--split")
     dg.add_argument("--skills", help="comma-separated skills instead of --mix")
     dg.add_argument("--split", default="train")
+    dg.add_argument("--generated", type=non_negative_int, default=0, metavar="N",
+                    help="with --split generated: roll out in scenes of N procedural objects, as moo collect does")
     dg.add_argument("--beta", type=float, default=0.0, help="share of steps the expert executes instead of the policy (beta-mixing)")
     dg.add_argument("--detector", help=f"the policy's mask source: {_mask_sources()} ({OWN_DETECTOR})")
     dg.add_argument("--upright-yaw", default="nearest", metavar="nearest|top",
