@@ -204,7 +204,9 @@ def _dataset(args) -> int:
               f"{st['bytes'] / 1e6:.1f} MB ({st['bytes_per_episode'] / 1e3:.0f} kB/episode), {st['skipped_slots']} skipped slots")
         print("per skill:  " + ", ".join(f"{k} {v}" for k, v in st["per_skill"].items()))
         print("per split:  " + ", ".join(f"{k} {v}" for k, v in st["per_split"].items()))
-        print("per object: " + ", ".join(f"{k} {v}" for k, v in st["per_object"].items()))
+        objs = list(st["per_object"].items())  # most episodes first
+        more = f", ... and {len(objs) - 40} more objects (--json lists them all)" if len(objs) > 40 else ""
+        print("per object: " + ", ".join(f"{k} {v}" for k, v in objs[:40]) + more)
         print(f"chart: {png}")
         return 0
     from openmoo.video import caption, write_video

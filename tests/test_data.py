@@ -239,3 +239,18 @@ def test_generated_split_collects_procedural_objects(tmp_path):
         make_plan(None, "train", "paper", generated=10)
     with pytest.raises(ValueError, match="knock_over cannot use --split generated"):
         make_plan(["knock_over"], "generated", None, generated=10)
+
+
+def test_stats_chart_stays_readable_for_a_large_pool(tmp_path, monkeypatch, capsys):
+    """A generated pool has 1,000 objects: the chart draws only the PLOT_OBJECTS with the most episodes."""
+    from PIL import Image
+
+    from openmoo.data import dataset as dataset_mod
+
+    per = {f"gen_{i:04d}": 1 + i % 7 for i in range(300)}
+    stats = {"episodes": sum(per.values()), "per_object": dict(sorted(per.items(), key=lambda kv: -kv[1])),
+             "per_skill": {"pick": sum(per.values())}, "per_object_skill": {o: {"pick": n} for o, n in per.items()}}
+    wide = Image.open(dataset_mod.plot_stats(stats, tmp_path / "all.png")).size[0]
+    monkeypatch.setattr(dataset_mod, "PLOT_OBJECTS", 100)
+    narrow = Image.open(dataset_mod.plot_stats(stats, tmp_path / "top.png")).size[0]
+    assert narrow < 0.6 * wide  # 100 bars instead of 200

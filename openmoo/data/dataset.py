@@ -181,14 +181,20 @@ def check(root: str | Path) -> list[str]:
     return problems
 
 
+PLOT_OBJECTS = 200  # the chart's bars at most: the objects with the most episodes (a generated pool has 1,000)
+
+
 def plot_stats(stats: dict, path: str | Path, title: str = "") -> Path:
-    """Bar chart of episodes per target object, stacked by skill (the paper's object-distribution figure)."""
+    """Bar chart of episodes per target object, stacked by skill (the paper's object-distribution
+    figure); with more than ``PLOT_OBJECTS`` objects, those with the most episodes."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    objs = list(stats["per_object"])
+    ranked = sorted(stats["per_object"], key=lambda o: -stats["per_object"][o])
+    objs = [o for o in stats["per_object"] if o in set(ranked[:PLOT_OBJECTS])]
+    shown = "" if len(objs) == len(stats["per_object"]) else f" (the {len(objs)} with the most episodes shown)"
     skills = sorted(stats["per_skill"], key=lambda s: -stats["per_skill"][s])
     fig, ax = plt.subplots(figsize=(max(8, 0.16 * len(objs) + 2), 4.5))
     bottom = np.zeros(len(objs))
@@ -199,7 +205,7 @@ def plot_stats(stats: dict, path: str | Path, title: str = "") -> Path:
     ax.set_xticks(range(len(objs)))
     ax.set_xticklabels([o.replace("_", " ") for o in objs], rotation=90, fontsize=6)
     ax.set_ylabel("episodes")
-    ax.set_title(title or f"{stats['episodes']} episodes, {len(objs)} target objects")
+    ax.set_title((title or f"{stats['episodes']} episodes, {len(stats['per_object'])} target objects") + shown)
     ax.legend(fontsize=8)
     fig.tight_layout()
     path = Path(path)
