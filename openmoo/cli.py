@@ -554,7 +554,8 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--keep-failures", action="store_true", help="also keep failed attempts, under DIR/failures")
     c.add_argument("--generated", type=non_negative_int, default=0, metavar="N",
                    help="with --split generated: the scenes' objects are N procedural objects (openmoo.catalog.procedural; "
-                        "new shapes, colours and names beyond the catalog, for pick and move-near), with core distractors")
+                        "new shapes, colours and names beyond the catalog, for pick and move-near), other generated and core "
+                        "objects the distractors")
     c.add_argument("--image-size", type=int, default=128)
     c.add_argument("--variant", default="default")
     c.set_defaults(fn=_collect)

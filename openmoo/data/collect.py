@@ -131,14 +131,14 @@ GENERATED_KINDS_LEFT_OUT = ("peg", "goblet")
 def generated_catalog(n: int):
     """The default catalog plus ``n`` procedural objects (``openmoo.catalog.procedural``, generator
     seed ``GENERATOR_SEED``, no kind of ``GENERATED_KINDS_LEFT_OUT``) as split "generated"; returns
-    (the first generated object, the catalog)."""
+    (the first generated object, None for ``n`` 0, and the catalog)."""
     from openmoo.catalog import Catalog, load_catalog
     from openmoo.catalog.procedural import generate_objects
 
     base = load_catalog()
     objs = generate_objects(GENERATOR_SEED, n, accept=lambda kind, colour: kind not in GENERATED_KINDS_LEFT_OUT)
     cat = Catalog(list(base) + objs, name=f"{base.name}+generated{n}", version=base.version, category_names=base.category_names)
-    return objs[0], cat
+    return (objs[0] if objs else None), cat
 
 
 def dataset_header(plan: Plan, episodes: int, command: str) -> dict:

@@ -192,8 +192,8 @@ def plot_stats(stats: dict, path: str | Path, title: str = "") -> Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    ranked = sorted(stats["per_object"], key=lambda o: -stats["per_object"][o])
-    objs = [o for o in stats["per_object"] if o in set(ranked[:PLOT_OBJECTS])]
+    top = set(sorted(stats["per_object"], key=lambda o: -stats["per_object"][o])[:PLOT_OBJECTS])
+    objs = [o for o in stats["per_object"] if o in top]
     shown = "" if len(objs) == len(stats["per_object"]) else f" (the {len(objs)} with the most episodes shown)"
     skills = sorted(stats["per_skill"], key=lambda s: -stats["per_skill"][s])
     fig, ax = plt.subplots(figsize=(max(8, 0.16 * len(objs) + 2), 4.5))
