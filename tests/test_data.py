@@ -215,9 +215,10 @@ def test_generated_split_collects_procedural_objects(tmp_path):
     from openmoo.catalog import load_catalog
     from openmoo.data.collect import generated_catalog
 
-    first, cat = generated_catalog(40)
-    assert len(cat) == len(load_catalog()) + 40 and first.split == "generated" and first.id in cat.objects
-    assert generated_catalog(5)[1].split("generated") == cat.split("generated")[:5]  # object k is the same for every N
+    cat = generated_catalog(40)
+    first = cat.split("generated")[0]
+    assert len(cat) == len(load_catalog()) + 40 and first.split == "generated" and first.id.startswith("gen")
+    assert generated_catalog(5).split("generated") == cat.split("generated")[:5]  # object k is the same for every N
     assert load_catalog().split("generated") == []  # the default catalog holds none
 
     root = tmp_path / "gen"
@@ -241,7 +242,7 @@ def test_generated_split_collects_procedural_objects(tmp_path):
         make_plan(["knock_over"], "generated", None, generated=10)
 
 
-def test_stats_chart_stays_readable_for_a_large_pool(tmp_path, monkeypatch, capsys):
+def test_stats_chart_stays_readable_for_a_large_pool(tmp_path, monkeypatch):
     """A generated pool has 1,000 objects: the chart draws only the PLOT_OBJECTS with the most episodes."""
     from PIL import Image
 

@@ -114,11 +114,12 @@ def make_plan(skills: list[str] | None, split: str, mix: str | None, **kw) -> Pl
     for s in skills:
         get_skill(s)
     if split == "generated":
-        pool = generated_catalog(1)[0]
+        from openmoo.catalog.procedural import SKILLS as GENERATED_SKILLS  # what every procedural object takes part in
+
         for s in skills:
-            if not pool.roles(s):
-                takes = ", ".join(sk for sk in pool.skills)
-                raise ValueError(f"procedural objects take part in {takes} only; --skills {s} cannot use --split generated")
+            if s not in GENERATED_SKILLS:
+                raise ValueError(f"procedural objects take part in {', '.join(GENERATED_SKILLS)} only; "
+                                 f"--skills {s} cannot use --split generated")
     return Plan(entries=[(s, split, 1.0) for s in skills], **kw)
 
 
@@ -130,15 +131,14 @@ GENERATED_KINDS_LEFT_OUT = ("peg", "goblet")
 
 def generated_catalog(n: int):
     """The default catalog plus ``n`` procedural objects (``openmoo.catalog.procedural``, generator
-    seed ``GENERATOR_SEED``, no kind of ``GENERATED_KINDS_LEFT_OUT``) as split "generated"; returns
-    (the first generated object, None for ``n`` 0, and the catalog)."""
+    seed ``GENERATOR_SEED``, no kind of ``GENERATED_KINDS_LEFT_OUT``) as split "generated"."""
     from openmoo.catalog import Catalog, load_catalog
     from openmoo.catalog.procedural import generate_objects
 
     base = load_catalog()
     objs = generate_objects(GENERATOR_SEED, n, accept=lambda kind, colour: kind not in GENERATED_KINDS_LEFT_OUT)
     cat = Catalog(list(base) + objs, name=f"{base.name}+generated{n}", version=base.version, category_names=base.category_names)
-    return (objs[0] if objs else None), cat
+    return cat
 
 
 def dataset_header(plan: Plan, episodes: int, command: str) -> dict:
@@ -263,7 +263,7 @@ def _run_slot(job: tuple[str, dict, int], files: list) -> dict:
     skill, split = plan.slot(k)
     key = (skill, split, plan.generated)
     if key not in _ENVS:
-        catalog = generated_catalog(plan.generated)[1] if split == "generated" else None
+        catalog = generated_catalog(plan.generated) if split == "generated" else None
         _ENVS[key] = TabletopEnv(skill=skill, split=split, variant=plan.variant, image_size=plan.image_size, segmentation=False,
                                  catalog=catalog)
     env = _ENVS[key]

@@ -186,14 +186,14 @@ PLOT_OBJECTS = 200  # the chart's bars at most: the objects with the most episod
 
 def plot_stats(stats: dict, path: str | Path, title: str = "") -> Path:
     """Bar chart of episodes per target object, stacked by skill (the paper's object-distribution
-    figure); with more than ``PLOT_OBJECTS`` objects, those with the most episodes."""
+    figure); with more than ``PLOT_OBJECTS`` objects, those with the most episodes (``stats`` as
+    ``Dataset.stats`` gives them: ``per_object`` most episodes first)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    top = set(sorted(stats["per_object"], key=lambda o: -stats["per_object"][o])[:PLOT_OBJECTS])
-    objs = [o for o in stats["per_object"] if o in top]
+    objs = list(stats["per_object"])[:PLOT_OBJECTS]
     shown = "" if len(objs) == len(stats["per_object"]) else f" (the {len(objs)} with the most episodes shown)"
     skills = sorted(stats["per_skill"], key=lambda s: -stats["per_skill"][s])
     fig, ax = plt.subplots(figsize=(max(8, 0.16 * len(objs) + 2), 4.5))
