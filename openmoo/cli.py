@@ -105,6 +105,9 @@ def _serve(args) -> int:
     return serve(host=args.host, port=args.port, workdir=args.workdir)
 
 
+_GENERATED_KINDS_HELP = ("with --generated: draw the procedural objects from these kinds only (comma-separated: block, cylinder, "
+                         "ball, rod, ring, dumbbell, brick, bottle, oval, jar); default every one of them. rod and dumbbell lie "
+                         "on their side")
 _UPRIGHT_YAW_HELP = ("how the expert's place-upright grasp picks its wrist yaw: nearest (the default: the nearer of the two the "
                      "jaw allows) or top (the object's top always on the same side of the hand, so standing it up is always "
                      "the same quarter turn about the jaw)")
@@ -154,7 +157,7 @@ def _collect(args) -> int:
     plan = make_plan(args.skills.split(",") if args.skills else None, args.split, args.mix, seed=args.seed, noise=args.noise,
                      noise_near=args.noise_near, descent_slope=args.descent_slope, upright_yaw=args.upright_yaw,
                      false_close=args.false_close, keep_failures=args.keep_failures, image_size=args.image_size, variant=args.variant,
-                     generated=args.generated)
+                     generated=args.generated, generated_kinds=args.generated_kinds)
     command = "moo " + " ".join(sys.argv[1:]) if sys.argv[0].endswith("moo") else ""
     st = collect(args.out, plan, args.episodes, workers=args.workers, command=command, ray=args.ray)
     print(f"{args.out}: {st['episodes']} new episodes ({st['skipped']} slots skipped after {plan.max_attempts} failed attempts) "
@@ -173,7 +176,7 @@ def _dagger(args) -> int:
     load_named(args.policy)  # a bad name or folder fails here, before any file is written
     plan = make_plan(args.skills.split(",") if args.skills else None, args.split, None if args.skills else args.mix, seed=args.seed,
                      max_attempts=1, policy=args.policy, beta=args.beta, detector=policy_detector(args.policy, args.detector),
-                     upright_yaw=args.upright_yaw, generated=args.generated)
+                     upright_yaw=args.upright_yaw, generated=args.generated, generated_kinds=args.generated_kinds)
     command = "moo " + " ".join(sys.argv[1:]) if sys.argv[0].endswith("moo") else ""
     st = collect(args.out, plan, args.episodes, workers=args.workers, command=command, ray=args.ray)
     print(f"{args.out}: {st['episodes']} relabelled rollouts ({st['skipped']} not started: an object was not found) in {st['seconds']:.0f} s; "
@@ -556,6 +559,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="with --split generated: the scenes' objects are N procedural objects (openmoo.catalog.procedural; "
                         "new shapes, colours and names beyond the catalog, for pick and move-near), other generated and core "
                         "objects the distractors")
+    c.add_argument("--generated-kinds", default="", metavar="K1,K2", help=_GENERATED_KINDS_HELP)
     c.add_argument("--image-size", type=int, default=128)
     c.add_argument("--variant", default="default")
     c.set_defaults(fn=_collect)
@@ -569,6 +573,7 @@ def build_parser() -> argparse.ArgumentParser:
     dg.add_argument("--split", default="train")
     dg.add_argument("--generated", type=non_negative_int, default=0, metavar="N",
                     help="with --split generated: roll out in scenes of N procedural objects, as moo collect does")
+    dg.add_argument("--generated-kinds", default="", metavar="K1,K2", help=_GENERATED_KINDS_HELP)
     dg.add_argument("--beta", type=float, default=0.0, help="share of steps the expert executes instead of the policy (beta-mixing)")
     dg.add_argument("--detector", help=f"the policy's mask source: {_mask_sources()} ({OWN_DETECTOR})")
     dg.add_argument("--upright-yaw", default="nearest", metavar="nearest|top",

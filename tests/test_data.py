@@ -242,6 +242,27 @@ def test_generated_split_collects_procedural_objects(tmp_path):
         make_plan(["knock_over"], "generated", None, generated=10)
 
 
+def test_generated_kinds_choose_the_procedural_shapes():
+    """--generated-kinds draws the pool from the named kinds only, is part of the plan (so a resume
+    with other kinds is refused), and a bad or left-out kind is refused by name."""
+    from openmoo.data.collect import generated_catalog
+
+    pool = generated_catalog(60, "cylinder,bottle").split("generated")
+    assert len(pool) == 60 and {o.category for o in pool} == {"generated_cylinder", "generated_bottle"}
+    every = {o.category for o in generated_catalog(200).split("generated")}
+    assert {"generated_rod", "generated_dumbbell"} <= every  # the default draws every kind ...
+    assert not every & {"generated_peg", "generated_goblet"}  # ... but the left-out ones
+    plan = make_plan(["pick"], "generated", None, generated=60, generated_kinds="cylinder,bottle")
+    assert plan.comparable()["generated_kinds"] == "cylinder,bottle"
+    assert "generated_kinds" not in make_plan(["pick"], "generated", None, generated=60).comparable()
+    with pytest.raises(ValueError, match="unknown procedural kind 'cube'"):
+        make_plan(["pick"], "generated", None, generated=60, generated_kinds="cylinder,cube")
+    with pytest.raises(ValueError, match="goblet is left out"):
+        make_plan(["pick"], "generated", None, generated=60, generated_kinds="goblet")
+    with pytest.raises(ValueError, match="goes with --split generated"):
+        make_plan(["pick"], "train", None, generated_kinds="rod")
+
+
 def test_stats_chart_stays_readable_for_a_large_pool(tmp_path, monkeypatch):
     """A generated pool has 1,000 objects: the chart draws only the PLOT_OBJECTS with the most episodes."""
     from PIL import Image

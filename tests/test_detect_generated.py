@@ -200,3 +200,29 @@ def test_recoloured_catalog_shapes_keep_heldout_combinations_and_strings_out():
     names = {d for o in rec[:30] for d in o.descriptions}
     it = iter(stream)
     assert names & {texts[i] for _ in range(3) for i in next(it)["q"].tolist() if i >= 0}
+
+
+def test_other_scene_exemplars_come_from_another_render_of_the_queried_object():
+    """--exemplars other: an image query's crop is the same object rendered in another scene (as the
+    benchmark gives one), not a cut-out of the training image; "same" keeps the shipped recipe's crop."""
+    import torch
+
+    from openmoo.detect.training.scenes import crop
+    from openmoo.detect.training.train import SceneStream, training_descriptions
+
+    cat = load_catalog()
+    texts, index = training_descriptions(cat)
+    ids = [o.id for o in cat if o.id in index]
+    same = SceneStream(ids, index, 3, image_query_share=1.0)
+    other = SceneStream(ids, index, 3, image_query_share=1.0, exemplars="other")
+    a, b = next(iter(same)), next(iter(other))
+    assert torch.equal(a["rgb"], b["rgb"]) and a["use_exemplar"] and b["use_exemplar"]  # the same training image ...
+    assert not torch.equal(a["exemplar"], b["exemplar"])  # ... another exemplar
+    rng = np.random.default_rng(0)
+    rgb, seg, scene = render_scene([cat.get(i) for i in ids], rng, first=cat.get(ids[0]))
+    own = crop(rgb, seg, 0)
+    assert np.array_equal(same._exemplar(rgb, seg, scene, 0, [cat.get(i) for i in ids], rng), own)
+    ex = other._exemplar(rgb, seg, scene, 0, [cat.get(i) for i in ids], rng)
+    assert ex.ndim == 3 and ex.shape[2] == 3 and not (ex.shape == own.shape and np.array_equal(ex, own))
+    with pytest.raises(ValueError, match="--exemplars 'elsewhere'"):
+        SceneStream(ids, index, 3, exemplars="elsewhere")

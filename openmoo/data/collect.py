@@ -64,6 +64,7 @@ class Plan:
     beta: float = 0.0  # share of steps the expert executes instead of the policy
     detector: str = "miniowl"  # the policy's masks
     generated: int = 0  # split "generated": this many procedural objects (generated_catalog) make its pool
+    generated_kinds: str = ""  # ... of these procedural kinds only (comma-separated); "": every kind generated_catalog uses
 
     def slot(self, k: int) -> tuple[str, str]:
         w = np.array([e[2] for e in self.entries], dtype=float)
@@ -89,6 +90,8 @@ class Plan:
             d.pop("false_close")
         if not self.generated:  # ... and before procedural objects could be collected
             d.pop("generated")
+        if not self.generated_kinds:  # ... and before their kinds could be chosen
+            d.pop("generated_kinds")
         return d
 
 
@@ -106,6 +109,11 @@ def make_plan(skills: list[str] | None, split: str, mix: str | None, **kw) -> Pl
                              "objects' episodes into their own folder and train on both (moo train --data A B --data-share ...)")
         return Plan(entries=list(MIXES[mix]), mix=mix, **kw)
     check_choice("split", split, SPLITS)
+    kinds = kw.get("generated_kinds", "")
+    if kinds:
+        if not generated:
+            raise ValueError(f"--generated-kinds {kinds} goes with --split generated --generated N")
+        generated_kind_list(kinds)  # a bad kind fails here, before any file is written
     if (split == "generated") != bool(generated):
         raise ValueError("--split generated needs --generated N (how many procedural objects make the pool, e.g. 1000)"
                          if generated == 0 else f"--generated {generated} needs --split generated (got --split {split})")
@@ -129,15 +137,37 @@ GENERATOR_SEED = 1  # the procedural generator's seed for collected objects (obj
 GENERATED_KINDS_LEFT_OUT = ("peg", "goblet")
 
 
-def generated_catalog(n: int):
+def generated_kind_list(kinds: str = "") -> tuple[str, ...]:
+    """The procedural kinds a generated pool draws from: those named in ``kinds`` (comma-separated,
+    e.g. "block,cylinder,bottle"), or every kind but ``GENERATED_KINDS_LEFT_OUT`` when empty."""
+    from openmoo.catalog.procedural import KINDS
+
+    usable = [k for k in KINDS if k not in GENERATED_KINDS_LEFT_OUT]
+    if not kinds:
+        return tuple(usable)
+    out = tuple(dict.fromkeys(k.strip() for k in kinds.split(",") if k.strip()))
+    if not out:
+        raise ValueError(f"--generated-kinds {kinds!r} names no kind; valid: {', '.join(usable)}")
+    for k in out:
+        if k in GENERATED_KINDS_LEFT_OUT:
+            raise ValueError(f"--generated-kinds: {k} is left out (it is built like an open-world evaluation object); "
+                             f"valid: {', '.join(usable)}")
+        if k not in usable:
+            raise ValueError(f"--generated-kinds: unknown procedural kind {k!r}; valid: {', '.join(usable)}")
+    return out
+
+
+def generated_catalog(n: int, kinds: str = ""):
     """The default catalog plus ``n`` procedural objects (``openmoo.catalog.procedural``, generator
-    seed ``GENERATOR_SEED``, no kind of ``GENERATED_KINDS_LEFT_OUT``) as split "generated"."""
+    seed ``GENERATOR_SEED``, of the kinds ``generated_kind_list(kinds)``) as split "generated"."""
     from openmoo.catalog import Catalog, load_catalog
     from openmoo.catalog.procedural import generate_objects
 
     base = load_catalog()
-    objs = generate_objects(GENERATOR_SEED, n, accept=lambda kind, colour: kind not in GENERATED_KINDS_LEFT_OUT)
-    cat = Catalog(list(base) + objs, name=f"{base.name}+generated{n}", version=base.version, category_names=base.category_names)
+    use = set(generated_kind_list(kinds))
+    objs = generate_objects(GENERATOR_SEED, n, accept=lambda kind, colour: kind in use)
+    suffix = f"+generated{n}" + (f"[{','.join(sorted(use))}]" if kinds else "")
+    cat = Catalog(list(base) + objs, name=base.name + suffix, version=base.version, category_names=base.category_names)
     return cat
 
 
@@ -261,9 +291,9 @@ def _run_slot(job: tuple[str, dict, int], files: list) -> dict:
     root, plan_d, k = job
     plan = Plan(**{**plan_d, "entries": [tuple(e) for e in plan_d["entries"]]})
     skill, split = plan.slot(k)
-    key = (skill, split, plan.generated)
+    key = (skill, split, plan.generated, plan.generated_kinds)
     if key not in _ENVS:
-        catalog = generated_catalog(plan.generated) if split == "generated" else None
+        catalog = generated_catalog(plan.generated, plan.generated_kinds) if split == "generated" else None
         _ENVS[key] = TabletopEnv(skill=skill, split=split, variant=plan.variant, image_size=plan.image_size, segmentation=False,
                                  catalog=catalog)
     env = _ENVS[key]

@@ -44,6 +44,7 @@ from openmoo.detect.training.scenes import (MIN_PIXELS, Relations, attribute_neg
 
 INIT_NAMES = (NAME, "miniowl-v2", "miniowl-v5")  # --init by name: the shipped weights, version 2 or 5 (openmoo.detect.DETECTORS)
 VERSION = "5"  # bump when the recipe changes: detection caches are keyed by name-version (3: the fixed catalog descriptions; 4: the composition recipe; 5: recoloured catalog shapes)
+EXEMPLAR_SOURCES = ("same", "other")  # --exemplars: an image query's crop from the training image itself, or from another scene
 NEGATIVE_CANDIDATES = 400  # absent objects a scene's attribute negatives are drawn from (a sample of the pool: speed)
 
 
@@ -53,11 +54,17 @@ class SceneStream(torch.utils.data.IterableDataset):
     def __init__(self, obj_ids: list[str], desc_index: dict, seed: int, grid: int = 16, image_size: int = 128,
                  pos_per_image: int = 4, neg_per_image: int = 8, image_query_share: float = 0.25, scene_skills: tuple = ("pick",),
                  hard_share: float = 0.0, procedural_share: float = 0.0, procedural_seed: int = 1, procedural_objects: int = 0,
-                 hard_negatives: bool = False, recoloured_share: float = 0.0, recoloured_objects: int = 0):
+                 hard_negatives: bool = False, recoloured_share: float = 0.0, recoloured_objects: int = 0, exemplars: str = "same"):
         """``obj_ids``: the catalog objects to render; ``desc_index``: object id -> indices of its
         training strings (catalog and, with ``procedural_share`` > 0, the ``procedural_objects``
         generated objects of ``procedural_seed``; with ``recoloured_share`` > 0, the
-        ``recoloured_objects`` recoloured catalog shapes of the same seed)."""
+        ``recoloured_objects`` recoloured catalog shapes of the same seed). ``exemplars``: where an
+        image query's crop comes from: "same" (the queried object in this very image) or "other" (the
+        same object rendered in another scene, pose, light and table, as the benchmark and a user
+        give one)."""
+        if exemplars not in EXEMPLAR_SOURCES:
+            raise ValueError(f"--exemplars {exemplars!r}: choose one of {', '.join(EXEMPLAR_SOURCES)}")
+        self.exemplars = exemplars
         self.obj_ids, self.desc_index, self.seed = obj_ids, desc_index, seed
         self.procedural_share, self.procedural_seed, self.procedural_objects = procedural_share, procedural_seed, procedural_objects
         self.hard_negatives = hard_negatives
@@ -131,11 +138,22 @@ class SceneStream(torch.utils.data.IterableDataset):
                 k += 1
             # query slot 0 becomes an image query (an exemplar crop of that object) for a share of images
             use_crop = k > 0 and q_emb[0] >= 0 and rng.random() < self.image_query_share
-            ex_canvas, ex_weight = exemplar_canvas(crop(rgb, seg, int(first_pos)), s, g) if use_crop else (np.zeros((s, s, 3), np.uint8), np.zeros(g * g, np.float32))
+            ex_canvas, ex_weight = (exemplar_canvas(self._exemplar(rgb, seg, scene, int(first_pos), objs, rng), s, g) if use_crop
+                                    else (np.zeros((s, s, 3), np.uint8), np.zeros(g * g, np.float32)))
             yield {"rgb": torch.from_numpy(rgb).permute(2, 0, 1).contiguous(), "q": torch.from_numpy(q_emb),
                    "exemplar": torch.from_numpy(ex_canvas).permute(2, 0, 1).contiguous(), "exemplar_weight": torch.from_numpy(ex_weight),
                    "use_exemplar": torch.tensor(bool(use_crop)),
                    "inside": torch.from_numpy(inside), "centre": torch.from_numpy(centre), "box": torch.from_numpy(box)}
+
+    def _exemplar(self, rgb, seg, scene, i: int, objs: list, rng) -> np.ndarray:
+        """The crop an image query of ``scene[i]`` is made from (see ``exemplars``); "other" falls back
+        to this image's crop when the object is hidden in the other scene."""
+        if self.exemplars == "other":
+            skill = self.scene_skills[rng.integers(len(self.scene_skills))]
+            r2, s2, _ = render_scene([o for o in objs if o.id != scene[i].id], rng, self.image_size, n_range=(2, 3), first=scene[i], skill=skill)
+            if (s2 == 0).sum() >= MIN_PIXELS:
+                return crop(r2, s2, 0)
+        return crop(rgb, seg, i)
 
     @staticmethod
     def _catalog_negatives(scene: list, objs: list, rng: np.random.Generator, n: int) -> list:
@@ -277,7 +295,7 @@ def train(args: argparse.Namespace) -> Path:
     stream = SceneStream(catalog_ids, index, args.seed + 1_000_003 * step, scene_skills=tuple(args.scene_skills.split(",")), hard_share=args.hard_share,
                          procedural_share=args.procedural_share, procedural_seed=args.procedural_seed,
                          procedural_objects=args.procedural_objects, hard_negatives=args.hard_negatives,
-                         recoloured_share=args.recoloured_share, recoloured_objects=args.recoloured_objects)
+                         recoloured_share=args.recoloured_share, recoloured_objects=args.recoloured_objects, exemplars=args.exemplars)
     loader = torch.utils.data.DataLoader(stream, batch_size=args.batch, num_workers=args.render_workers, prefetch_factor=4 if args.render_workers else None)
     out.mkdir(parents=True, exist_ok=True)
     if step:
@@ -359,7 +377,7 @@ def _write_weights(out: Path, args, ema: MiniOwl, step: int, images: int, second
                   "bf16": args.bf16, "seed": args.seed, "scene_skills": args.scene_skills, "hard_share": args.hard_share,
                   "text_noise": args.text_noise, "procedural_share": args.procedural_share, "procedural_seed": args.procedural_seed,
                   "procedural_objects": args.procedural_objects, "hard_negatives": args.hard_negatives,
-                  "recoloured_share": args.recoloured_share, "recoloured_objects": args.recoloured_objects, "init": args.init, "lr_schedule": "200-step warm-up, cosine to 5 %", "trained_on": "CPU, 2 cores" if not torch.cuda.is_available() else "GPU",
+                  "recoloured_share": args.recoloured_share, "recoloured_objects": args.recoloured_objects, "exemplars": args.exemplars, "init": args.init, "lr_schedule": "200-step warm-up, cosine to 5 %", "trained_on": "CPU, 2 cores" if not torch.cuda.is_available() else "GPU",
                   "finished": finished, "budget": f"{args.steps} steps" if args.steps else f"{args.minutes:g} min"},
     }
     write_folder(out, {WEIGHTS: lambda path: save_file(state, str(path)),
@@ -398,8 +416,8 @@ def _initialise(init: str, model: MiniOwl, ema: MiniOwl) -> None:
 TRAIN_STATE = "train_state.pt"
 # what a resumed run must share with the run it continues (the budget, threads and workers may change)
 _RECIPE = ("batch", "lr", "ema", "bf16", "seed", "scene_skills", "hard_share", "text_noise", "procedural_share", "procedural_seed",
-           "procedural_objects", "hard_negatives", "init", "recoloured_share", "recoloured_objects")
-_RECIPE_BEFORE = {"recoloured_share": 0.0, "recoloured_objects": 2000}  # settings added later, as runs before them had them
+           "procedural_objects", "hard_negatives", "init", "recoloured_share", "recoloured_objects", "exemplars")
+_RECIPE_BEFORE = {"recoloured_share": 0.0, "recoloured_objects": 2000, "exemplars": "same"}  # settings added later, as runs before them had them
 
 
 def _save_state(path: Path, args, model, ema, opt, step: int, images: int, seconds: float) -> None:
@@ -458,6 +476,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    "colour (scenes.training_recoloured_objects, from --procedural-seed), queried as '<colour> <noun>' (0: none); "
                    "--procedural-share then applies to the other scenes")
     p.add_argument("--recoloured-objects", type=non_negative_int, default=2000, help="size of the pool of recoloured catalog shapes")
+    p.add_argument("--exemplars", choices=EXEMPLAR_SOURCES, default="same", help="where an image query's exemplar crop comes "
+                   "from: same (the queried object in the training image itself; versions 1-5) or other (the same object "
+                   "rendered in another scene, as the benchmark's image queries and a user's photo are)")
     p.add_argument("--init", default=None, metavar="DETECTOR", help=f"start from these miniowl weights (a folder, {NAME!r} "
                    "for the shipped ones or miniowl-v2 for version 2) instead of random ones: fine-tuning (off: train from scratch)")
     p.add_argument("--hard-negatives", action=argparse.BooleanOptionalAction, default=False, help="negatives first of a queried "
