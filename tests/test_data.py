@@ -240,6 +240,10 @@ def test_generated_split_collects_procedural_objects(tmp_path):
         make_plan(None, "train", "paper", generated=10)
     with pytest.raises(ValueError, match="knock_over cannot use --split generated"):
         make_plan(["knock_over"], "generated", None, generated=10)
+    from openmoo.sim.env import TabletopEnv
+
+    with pytest.raises(ValueError, match="exist only in scenes of `moo collect`"):  # e.g. moo bench-expert --splits generated
+        TabletopEnv(skill="pick", split="generated", segmentation=False).reset(seed=0)
 
 
 def test_generated_kinds_choose_the_procedural_shapes():

@@ -44,7 +44,9 @@ def choose_objects(
             if not pool and k > 0:  # e.g. no container in this split: use a training one
                 pool = [o for o in catalog.eligible(skill.name, role, "core") if o not in role_objs]
             if not pool:
-                raise CatalogError(f"no object in split {target_split!r} can be the {role} of {skill.name}")
+                hint = ("; the generated split's procedural objects exist only in scenes of `moo collect` / `moo dagger "
+                        "--split generated --generated N`" if target_split == "generated" and not catalog.split("generated") else "")
+                raise CatalogError(f"no object in split {target_split!r} can be the {role} of {skill.name}{hint}")
             role_objs.append(pool[rng.integers(len(pool))])
 
     names = options.pop("distractors", None)
