@@ -18,7 +18,9 @@ Off by default (the shipped recipe): ``--procedural-share P`` builds that share 
 around a procedural object (``openmoo.catalog.procedural``, a pool of ``--procedural-objects`` from
 ``--procedural-seed``, never a held-out generator seed) with its generated names as queries, and
 ``--hard-negatives`` makes the absent-object negatives, first, objects of a queried object's colour
-and another shape and of its shape and another colour, none of which describes a present object.
+and another shape and of its shape and another colour, none of which describes a present object. ``--exemplars other``
+crops each image query's exemplar from another render of the queried object (its own scene, pose,
+light and table) instead of from the training image itself.
 
     moo train-detector --minutes 100 --procedural-share 0.3 --hard-negatives --out runs/miniowl-3
 """
