@@ -226,3 +226,40 @@ def test_other_scene_exemplars_come_from_another_render_of_the_queried_object():
     assert ex.ndim == 3 and ex.shape[2] == 3 and not (ex.shape == own.shape and np.array_equal(ex, own))
     with pytest.raises(ValueError, match="--exemplars 'elsewhere'"):
         SceneStream(ids, index, 3, exemplars="elsewhere")
+
+
+def test_extra_image_query_slot_keeps_every_text_query():
+    """--image-query-slot extra: the image query gets a last slot of its own with slot 0's targets,
+    slot 0 keeps its text query, and the loss puts the exemplar's vector in that last slot;
+    "replace" keeps the shipped recipe's shape."""
+    import torch
+
+    from openmoo.detect.miniowl import MiniOwl, image_query_vector
+    from openmoo.detect.training.train import SceneStream, loss_fn, training_descriptions
+
+    cat = load_catalog()
+    texts, index = training_descriptions(cat)
+    ids = [o.id for o in cat if o.id in index]
+    old = next(iter(SceneStream(ids, index, 5, image_query_share=1.0)))
+    new = next(iter(SceneStream(ids, index, 5, image_query_share=1.0, image_query_slot="extra")))
+    assert len(new["q"]) == len(old["q"]) + 1 and int(old["exemplar_slot"]) == 0
+    assert new["use_exemplar"] and int(new["exemplar_slot"]) == len(new["q"]) - 1
+    for key in ("inside", "centre", "box"):
+        assert torch.equal(new[key][-1], new[key][0])  # the image query is of slot 0's object ...
+    assert torch.equal(new["q"][:-1], old["q"])  # ... and the text queries are the shipped recipe's, all of them
+    assert new["centre"][0] >= 0
+    batch = {k: torch.stack([new[k], new[k]]) for k in new}
+    batch["use_exemplar"] = torch.tensor([True, False])
+    model = MiniOwl().eval()
+    seen = {}
+    logits = model.logits
+    model.logits = lambda feats, q: seen.setdefault("q", q) is None or logits(feats, q)
+    text_table = torch.nn.functional.normalize(torch.randn(len(texts), 384), dim=-1)
+    with torch.no_grad():
+        loss_fn(model, batch, text_table)
+        q, text = seen["q"], model.embed_text(text_table[batch["q"].clamp(min=0)])
+        ex = model.image_features(batch["exemplar"][:1].float())
+        assert torch.allclose(q[0, -1], image_query_vector(ex["emb"], batch["exemplar_weight"][:1])[0], atol=1e-5)
+        assert torch.allclose(q[0, :-1], text[0, :-1].float(), atol=1e-5) and torch.allclose(q[1], text[1].float(), atol=1e-5)
+    with pytest.raises(ValueError, match="--image-query-slot 'first'"):
+        SceneStream(ids, index, 3, image_query_slot="first")

@@ -20,7 +20,8 @@ around a procedural object (``openmoo.catalog.procedural``, a pool of ``--proced
 ``--hard-negatives`` makes the absent-object negatives, first, objects of a queried object's colour
 and another shape and of its shape and another colour, none of which describes a present object. ``--exemplars other``
 crops each image query's exemplar from another render of the queried object (its own scene, pose,
-light and table) instead of from the training image itself.
+light and table) instead of from the training image itself, and ``--image-query-slot extra`` gives the
+image query a query slot of its own instead of the first text query's.
 
     moo train-detector --minutes 100 --procedural-share 0.3 --hard-negatives --out runs/miniowl-3
 """
@@ -47,6 +48,7 @@ from openmoo.detect.training.scenes import (MIN_PIXELS, Relations, attribute_neg
 INIT_NAMES = (NAME, "miniowl-v2", "miniowl-v5")  # --init by name: the shipped weights, version 2 or 5 (openmoo.detect.DETECTORS)
 VERSION = "5"  # bump when the recipe changes: detection caches are keyed by name-version (3: the fixed catalog descriptions; 4: the composition recipe; 5: recoloured catalog shapes)
 EXEMPLAR_SOURCES = ("same", "other")  # --exemplars: an image query's crop from the training image itself, or from another scene
+IMAGE_QUERY_SLOTS = ("replace", "extra")  # --image-query-slot: the image query takes text query 0's place, or a slot of its own
 NEGATIVE_CANDIDATES = 400  # absent objects a scene's attribute negatives are drawn from (a sample of the pool: speed)
 
 
@@ -56,17 +58,23 @@ class SceneStream(torch.utils.data.IterableDataset):
     def __init__(self, obj_ids: list[str], desc_index: dict, seed: int, grid: int = 16, image_size: int = 128,
                  pos_per_image: int = 4, neg_per_image: int = 8, image_query_share: float = 0.25, scene_skills: tuple = ("pick",),
                  hard_share: float = 0.0, procedural_share: float = 0.0, procedural_seed: int = 1, procedural_objects: int = 0,
-                 hard_negatives: bool = False, recoloured_share: float = 0.0, recoloured_objects: int = 0, exemplars: str = "same"):
+                 hard_negatives: bool = False, recoloured_share: float = 0.0, recoloured_objects: int = 0, exemplars: str = "same",
+                 image_query_slot: str = "replace"):
         """``obj_ids``: the catalog objects to render; ``desc_index``: object id -> indices of its
         training strings (catalog and, with ``procedural_share`` > 0, the ``procedural_objects``
         generated objects of ``procedural_seed``; with ``recoloured_share`` > 0, the
         ``recoloured_objects`` recoloured catalog shapes of the same seed). ``exemplars``: where an
         image query's crop comes from: "same" (the queried object in this very image) or "other" (the
         same object rendered in another scene, pose, light and table, as the benchmark and a user
-        give one)."""
+        give one). ``image_query_slot``: "replace" turns text query 0 into the image query of its object
+        (versions 1-5: that image then loses a positive text query); "extra" adds a last query slot
+        that holds the image query of object 0 (its targets copied from slot 0, whose text query stays)
+        or, in images without one, one more absent object's text."""
         if exemplars not in EXEMPLAR_SOURCES:
             raise ValueError(f"--exemplars {exemplars!r}: choose one of {', '.join(EXEMPLAR_SOURCES)}")
-        self.exemplars = exemplars
+        if image_query_slot not in IMAGE_QUERY_SLOTS:
+            raise ValueError(f"--image-query-slot {image_query_slot!r}: choose one of {', '.join(IMAGE_QUERY_SLOTS)}")
+        self.exemplars, self.image_query_slot = exemplars, image_query_slot
         self.obj_ids, self.desc_index, self.seed = obj_ids, desc_index, seed
         self.procedural_share, self.procedural_seed, self.procedural_objects = procedural_share, procedural_seed, procedural_objects
         self.hard_negatives = hard_negatives
@@ -89,7 +97,7 @@ class SceneStream(torch.utils.data.IterableDataset):
                       if self.recoloured_share > 0 else [])
         pool = objs + generated + recoloured  # what negatives are drawn from on the new paths
         index = Relations(pool) if generated or recoloured or self.hard_negatives else None  # describes() over the pool, as arrays
-        g, s, q_total = self.grid, self.image_size, self.pos + self.neg
+        g, s, q_total = self.grid, self.image_size, self.pos + self.neg + (self.image_query_slot == "extra")
         while True:
             skill = self.scene_skills[0] if len(self.scene_skills) == 1 else self.scene_skills[rng.integers(len(self.scene_skills))]
             # a recoloured catalog shape (its share of all scenes), else a generated object (its share of the
@@ -138,13 +146,17 @@ class SceneStream(torch.utils.data.IterableDataset):
             for o in negatives:
                 q_emb[k] = self.desc_index[o.id][rng.integers(len(self.desc_index[o.id]))]
                 k += 1
-            # query slot 0 becomes an image query (an exemplar crop of that object) for a share of images
+            # for a share of images, an image query (an exemplar crop) of the object of slot 0, in slot 0
+            # itself or in the last slot, which then takes slot 0's targets
             use_crop = k > 0 and q_emb[0] >= 0 and rng.random() < self.image_query_share
+            slot = 0 if self.image_query_slot == "replace" else q_total - 1
+            if use_crop and slot:
+                q_emb[slot], inside[slot], centre[slot], box[slot] = q_emb[0], inside[0], centre[0], box[0]
             ex_canvas, ex_weight = (exemplar_canvas(self._exemplar(rgb, seg, scene, int(first_pos), objs, rng), s, g) if use_crop
                                     else (np.zeros((s, s, 3), np.uint8), np.zeros(g * g, np.float32)))
             yield {"rgb": torch.from_numpy(rgb).permute(2, 0, 1).contiguous(), "q": torch.from_numpy(q_emb),
                    "exemplar": torch.from_numpy(ex_canvas).permute(2, 0, 1).contiguous(), "exemplar_weight": torch.from_numpy(ex_weight),
-                   "use_exemplar": torch.tensor(bool(use_crop)),
+                   "use_exemplar": torch.tensor(bool(use_crop)), "exemplar_slot": torch.tensor(slot),
                    "inside": torch.from_numpy(inside), "centre": torch.from_numpy(centre), "box": torch.from_numpy(box)}
 
     def _exemplar(self, rgb, seg, scene, i: int, objs: list, rng) -> np.ndarray:
@@ -208,7 +220,9 @@ def loss_fn(model: MiniOwl, batch: dict, text_table: torch.Tensor, text_noise: f
     if use.any():  # image queries from the same tower, trained with the same targets
         ex = model.image_features(batch["exemplar"][use].float())
         q = q.float().clone()
-        q[use, 0] = image_query_vector(ex["emb"], batch["exemplar_weight"][use])
+        rows = use.nonzero()[:, 0]
+        slots = batch["exemplar_slot"][rows] if "exemplar_slot" in batch else torch.zeros_like(rows)
+        q[rows, slots] = image_query_vector(ex["emb"], batch["exemplar_weight"][use])
     logits = model.logits(feats, q).float()  # (N, Q, P)
     target = batch["inside"]
     p = torch.sigmoid(logits)
@@ -297,7 +311,8 @@ def train(args: argparse.Namespace) -> Path:
     stream = SceneStream(catalog_ids, index, args.seed + 1_000_003 * step, scene_skills=tuple(args.scene_skills.split(",")), hard_share=args.hard_share,
                          procedural_share=args.procedural_share, procedural_seed=args.procedural_seed,
                          procedural_objects=args.procedural_objects, hard_negatives=args.hard_negatives,
-                         recoloured_share=args.recoloured_share, recoloured_objects=args.recoloured_objects, exemplars=args.exemplars)
+                         recoloured_share=args.recoloured_share, recoloured_objects=args.recoloured_objects, exemplars=args.exemplars,
+                         image_query_slot=args.image_query_slot)
     loader = torch.utils.data.DataLoader(stream, batch_size=args.batch, num_workers=args.render_workers, prefetch_factor=4 if args.render_workers else None)
     out.mkdir(parents=True, exist_ok=True)
     if step:
@@ -379,7 +394,7 @@ def _write_weights(out: Path, args, ema: MiniOwl, step: int, images: int, second
                   "bf16": args.bf16, "seed": args.seed, "scene_skills": args.scene_skills, "hard_share": args.hard_share,
                   "text_noise": args.text_noise, "procedural_share": args.procedural_share, "procedural_seed": args.procedural_seed,
                   "procedural_objects": args.procedural_objects, "hard_negatives": args.hard_negatives,
-                  "recoloured_share": args.recoloured_share, "recoloured_objects": args.recoloured_objects, "exemplars": args.exemplars, "init": args.init, "lr_schedule": "200-step warm-up, cosine to 5 %", "trained_on": "CPU, 2 cores" if not torch.cuda.is_available() else "GPU",
+                  "recoloured_share": args.recoloured_share, "recoloured_objects": args.recoloured_objects, "exemplars": args.exemplars, "image_query_slot": args.image_query_slot, "init": args.init, "lr_schedule": "200-step warm-up, cosine to 5 %", "trained_on": "CPU, 2 cores" if not torch.cuda.is_available() else "GPU",
                   "finished": finished, "budget": f"{args.steps} steps" if args.steps else f"{args.minutes:g} min"},
     }
     write_folder(out, {WEIGHTS: lambda path: save_file(state, str(path)),
@@ -418,8 +433,9 @@ def _initialise(init: str, model: MiniOwl, ema: MiniOwl) -> None:
 TRAIN_STATE = "train_state.pt"
 # what a resumed run must share with the run it continues (the budget, threads and workers may change)
 _RECIPE = ("batch", "lr", "ema", "bf16", "seed", "scene_skills", "hard_share", "text_noise", "procedural_share", "procedural_seed",
-           "procedural_objects", "hard_negatives", "init", "recoloured_share", "recoloured_objects", "exemplars")
-_RECIPE_BEFORE = {"recoloured_share": 0.0, "recoloured_objects": 2000, "exemplars": "same"}  # settings added later, as runs before them had them
+           "procedural_objects", "hard_negatives", "init", "recoloured_share", "recoloured_objects", "exemplars",
+           "image_query_slot")
+_RECIPE_BEFORE = {"recoloured_share": 0.0, "recoloured_objects": 2000, "exemplars": "same", "image_query_slot": "replace"}  # settings added later, as runs before them had them
 
 
 def _save_state(path: Path, args, model, ema, opt, step: int, images: int, seconds: float) -> None:
@@ -481,6 +497,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--exemplars", choices=EXEMPLAR_SOURCES, default="same", help="where an image query's exemplar crop comes "
                    "from: same (the queried object in the training image itself; versions 1-5) or other (the same object "
                    "rendered in another scene, as the benchmark's image queries and a user's photo are)")
+    p.add_argument("--image-query-slot", choices=IMAGE_QUERY_SLOTS, default="replace", help="where an image query goes among "
+                   "an image's queries: replace (it takes the place of the first text query, whose object then has no text "
+                   "query in that image; versions 1-5) or extra (a query slot of its own beside the text queries)")
     p.add_argument("--init", default=None, metavar="DETECTOR", help=f"start from these miniowl weights (a folder, {NAME!r} "
                    "for the shipped ones or miniowl-v2 for version 2) instead of random ones: fine-tuning (off: train from scratch)")
     p.add_argument("--hard-negatives", action=argparse.BooleanOptionalAction, default=False, help="negatives first of a queried "
