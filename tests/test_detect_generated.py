@@ -253,7 +253,12 @@ def test_extra_image_query_slot_keeps_every_text_query():
     model = MiniOwl().eval()
     seen = {}
     logits = model.logits
-    model.logits = lambda feats, q: seen.setdefault("q", q) is None or logits(feats, q)
+
+    def recording_logits(feats, q):  # the queries the loss hands the model
+        seen["q"] = q
+        return logits(feats, q)
+
+    model.logits = recording_logits
     text_table = torch.nn.functional.normalize(torch.randn(len(texts), 384), dim=-1)
     with torch.no_grad():
         loss_fn(model, batch, text_table)

@@ -221,8 +221,7 @@ def loss_fn(model: MiniOwl, batch: dict, text_table: torch.Tensor, text_noise: f
         ex = model.image_features(batch["exemplar"][use].float())
         q = q.float().clone()
         rows = use.nonzero()[:, 0]
-        slots = batch["exemplar_slot"][rows] if "exemplar_slot" in batch else torch.zeros_like(rows)
-        q[rows, slots] = image_query_vector(ex["emb"], batch["exemplar_weight"][use])
+        q[rows, batch["exemplar_slot"][rows]] = image_query_vector(ex["emb"], batch["exemplar_weight"][use])
     logits = model.logits(feats, q).float()  # (N, Q, P)
     target = batch["inside"]
     p = torch.sigmoid(logits)
