@@ -10,6 +10,15 @@ bootstrap over episodes (2,000 resamples), and the episodes only one of the two 
 
     python recipes/compare_results.py results/moo-shipped/moo results/moo-tall3/moo-tall3 --by-height
 
+An evaluation may pool several folders, joined with ``+``: each episode of the pool counts the mean
+success over the folders that hold it. Joining a policy's default-seed and fresh-seed evaluations
+gives one evaluation of both episode sets; joining two training seeds' evaluations of the same
+episodes averages the seeds, so that two recipes are compared on two seeds each:
+
+    python recipes/compare_results.py results/a/moo+results/a-s1/moo-s1 results/b/moo-b+results/b-s1/moo-b-s1
+
+Each pool's line says how many of its episodes were averaged over how many folders.
+
 ``--by-height`` adds the grasps of an object as it stands (pick, move-near, place-into) split by
 whether that object is tall (its catalog shape >= 10 cm high, as ``moo train --tall-weight`` counts
 it): episodes, and successes of each evaluation, per split.
@@ -39,6 +48,26 @@ def load(folder: Path) -> dict[tuple, tuple[bool, str | None]]:
     return out
 
 
+def load_pool(spec: str) -> tuple[dict[tuple, tuple[float, str | None]], str]:
+    """One evaluation from ``A`` or ``A+B+...``: the mean success per episode over the folders holding it."""
+    folders = [Path(p) for p in spec.split("+")]
+    if len(set(folders)) < len(folders):
+        sys.exit(f"{spec}: a folder appears twice in one pool; give each evaluation once")
+    loaded = [load(f) for f in folders]
+    out, count = {}, {}
+    for records in loaded:
+        for k, (ok, target) in records.items():
+            total, t = out.get(k, (0.0, target))
+            out[k] = (total + ok, t)
+            count[k] = count.get(k, 0) + 1
+    out = {k: (total / count[k], t) for k, (total, t) in out.items()}
+    by_n = {}
+    for n in count.values():
+        by_n[n] = by_n.get(n, 0) + 1
+    summary = ", ".join(f"{by_n[n]} averaged over {n} folder{'s' if n > 1 else ''}" for n in sorted(by_n, reverse=True))
+    return out, f"{spec}: {len(out)} episodes ({summary})"
+
+
 def cell_mean(x: np.ndarray, groups: np.ndarray) -> float:
     """The mean over groups (skill x split cells) of each group's mean of ``x``."""
     return float(np.mean([x[groups == g].mean() for g in np.unique(groups)]))
@@ -56,12 +85,16 @@ def bootstrap(diff: np.ndarray, groups: np.ndarray, rng: np.random.Generator, n:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("folders", nargs="+", type=Path, help="`moo eval` per-policy folders; the first is the baseline")
+    ap.add_argument("folders", nargs="+", help="`moo eval` per-policy folders, each one or several joined with + "
+                    "(pooled: the mean success per episode); the first is the baseline")
     ap.add_argument("--by-height", action="store_true", help="also split the grasp skills' episodes by tall / other first object")
     args = ap.parse_args()
     if len(args.folders) < 2:
         ap.error("give two or more evaluation folders")
-    runs = [load(f) for f in args.folders]
+    pools = [load_pool(f) for f in args.folders]
+    runs = [r for r, _ in pools]
+    if any("+" in f for f in args.folders):  # say what each pool averaged
+        print("\n".join(line for _, line in pools) + "\n")
     keys = sorted(set.intersection(*(set(r) for r in runs)))
     if not keys:
         sys.exit("the evaluations share no episodes (skill, split, variant, seed); evaluate with the same --episodes and --seed")
@@ -69,8 +102,10 @@ def main() -> int:
     succ = np.array([[r[k][0] for k in keys] for r in runs], float)
     rng = np.random.default_rng(0)
     names = [str(f) for f in args.folders]
-    print(f"{len(keys)} episodes in common; difference against {names[0]} (paired bootstrap 95 % interval); "
-          "+/-: episodes only this one / only the baseline succeeded in\n")
+    pooled = any("+" in f for f in args.folders)
+    tally = ("+/-: episodes where this one's / the baseline's mean success is higher" if pooled
+             else "+/-: episodes only this one / only the baseline succeeded in")
+    print(f"{len(keys)} episodes in common; difference against {names[0]} (paired bootstrap 95 % interval); {tally}\n")
     print("| skill | " + " | ".join(names) + " |")
     print("|---|" + "---|" * len(names))
     for skill in [*skills, None]:
@@ -106,7 +141,7 @@ def by_height(keys: list[tuple], runs: list[dict], succ: np.ndarray, names: list
             sel = np.array([k[0] in TALL_GRASPS and (split is None or k[1] == split) and tall(t) == want
                             for k, t in zip(keys, target)])
             n = int(sel.sum())
-            cells = [f"{int(s[sel].sum())} / {n} ({100 * s[sel].mean():.0f} %)" if n else "-" for s in succ]
+            cells = [f"{s[sel].sum():g} / {n} ({100 * s[sel].mean():.0f} %)" if n else "-" for s in succ]
             print(f"| {band} | {split or 'all'} | " + " | ".join(cells) + " |")
 
 

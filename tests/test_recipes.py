@@ -34,6 +34,22 @@ def test_compare_results_splits_grasps_by_the_first_objects_height(tmp_path):
     assert rows[("other", "seen")].count("1 / 1 (100 %)") == 2
 
 
+def test_compare_results_pools_folders_joined_with_plus(tmp_path):
+    script = str(ROOT / "recipes" / "compare_results.py")
+    seed0 = {("pick", "seen", 0): (True, "green_apple"), ("pick", "seen", 1): (False, "green_apple")}
+    seed1 = {("pick", "seen", 0): (False, "green_apple"), ("pick", "seen", 1): (False, "green_apple")}
+    fresh = {("pick", "seen", 9): (True, "green_apple")}  # another episode set: joined, not averaged
+    base = {**{k: (False, t) for k, (_, t) in seed0.items()}, ("pick", "seen", 9): (False, "green_apple")}
+    a0, a1, af = (_records(tmp_path / n, r) for n, r in (("a0", seed0), ("a1", seed1), ("af", fresh)))
+    b = _records(tmp_path / "b", base)
+    out = subprocess.run([sys.executable, script, str(b), f"{a0}+{a1}+{af}"], capture_output=True, text=True, check=True).stdout
+    assert f"{a0}+{a1}+{af}: 3 episodes (2 averaged over 2 folders, 1 averaged over 1 folder)" in out
+    pick = next(line for line in out.splitlines() if line.startswith("| pick"))
+    assert "| 0 % |" in pick and "50 % (+50," in pick  # (1 + 0) / 2, (0 + 0) / 2 and 1: a mean of 0.5
+    twice = subprocess.run([sys.executable, script, str(b), f"{a0}+{a0}"], capture_output=True, text=True)
+    assert twice.returncode != 0 and "a folder appears twice" in twice.stderr
+
+
 def test_lift_check_measures_the_lifted_boxes_against_the_experts_grasps(tmp_path):
     from openmoo.data.collect import collect, make_plan
 
