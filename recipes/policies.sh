@@ -12,8 +12,8 @@
 # Environment: MOO (the command, default `moo`), WORKERS (default 2), STEPS (default 15000),
 # DETECTOR (moo and vima_like: the masks to train with and to act with; default miniowl-v5 for moo,
 # miniowl, version 4, for vima_like), TRAIN_ARGS (more `moo train` options, e.g. TRAIN_ARGS="--lr 5e-4";
-# word-split), OBJECT_CROP (moo and moo-oracle: the object crop's size in pixels, default 32; 0: none), COLOUR_JITTER
-# (moo and moo-oracle: one random light per training window, default 0.5), SKILL_WEIGHT (moo: a skill
+# word-split), OBJECT_CROP (moo and its two controls: the object crop's size in pixels, default 32; 0: none), COLOUR_JITTER
+# (the same three: one random light per training window, default 0.5), SKILL_WEIGHT (moo and moo-nomask: a skill
 # drawn more often, default place_upright=2; none: every skill by its steps). SKILL_WEIGHT=none rebuilds
 # the previous release; DETECTOR=miniowl COLOUR_JITTER=0 as well the one before it; with OBJECT_CROP=0
 # as well, the one before that.
@@ -45,17 +45,17 @@ $MOO collect --out data/val --mix paper --episodes 300 --workers "$WORKERS" --se
 #    MOO's dot tokens also read where each object stands (--lift-tokens: its box lifted onto the table),
 #    and the shipped MOO a full-resolution crop around its first object's dot (--object-crop 32) and one
 #    random light per window (--colour-jitter 0.5), place-upright drawn twice as often
-#    (--skill-weight place_upright=2). The oracle control has the previous release's recipe (the object
-#    crop and the jitter, no skill weight; its masks aside); the no-mask control was measured with the release before the crop, so it keeps that
-#    recipe (give it the crop with TRAIN_ARGS="--object-crop 32 --colour-jitter 0.5")
+#    (--skill-weight place_upright=2). The no-mask control has the shipped MOO's recipe, its masks aside
+#    (with no dot its object crop is the image's centre); the oracle control the previous release's (the
+#    object crop and the jitter, no skill weight)
 run=runs/$name
 lift=()
 [ "$kind" = moo ] && lift=(--lift-tokens)
-if [ "$name" = moo ] || [ "$name" = moo-oracle ]; then
+if [ "$name" = moo ] || [ "$name" = moo-oracle ] || [ "$name" = moo-nomask ]; then
   [ "$OBJECT_CROP" != 0 ] && lift+=(--object-crop "$OBJECT_CROP")
   [ "$COLOUR_JITTER" != 0 ] && lift+=(--colour-jitter "$COLOUR_JITTER")
 fi
-[ "$name" = moo ] && [ "$SKILL_WEIGHT" != none ] && lift+=(--skill-weight "$SKILL_WEIGHT")
+{ [ "$name" = moo ] || [ "$name" = moo-nomask ]; } && [ "$SKILL_WEIGHT" != none ] && lift+=(--skill-weight "$SKILL_WEIGHT")
 resume=()
 [ -f "$run/train_state.pt" ] && resume=(--resume)
 $MOO train --data data/paper10k --val-data data/val --policy "$kind" --preset moo-cpu --history 1 --gripper-token "${lift[@]}" --steps "$STEPS" \
