@@ -14,9 +14,11 @@
 # miniowl, version 4, for vima_like), TRAIN_ARGS (more `moo train` options, e.g. TRAIN_ARGS="--lr 5e-4";
 # word-split), OBJECT_CROP (moo and its two controls: the object crop's size in pixels, default 32; 0: none), COLOUR_JITTER
 # (the same three: one random light per training window, default 0.5), SKILL_WEIGHT (moo and moo-nomask: a skill
-# drawn more often, default place_upright=2; none: every skill by its steps). SKILL_WEIGHT=none rebuilds
-# the previous release; DETECTOR=miniowl COLOUR_JITTER=0 as well the one before it; with OBJECT_CROP=0
-# as well, the one before that.
+# drawn more often, default place_upright=2; none: every skill by its steps), GENERATED (moo: 1, the
+# default, collects 3,000 generated-object pick and move-near episodes into data/gen3k and draws a fifth of
+# the windows from them; 0: none). GENERATED=0 rebuilds the previous release; with SKILL_WEIGHT=none as
+# well the one before it; DETECTOR=miniowl COLOUR_JITTER=0 as well the one before that; with
+# OBJECT_CROP=0 as well, the one before that.
 set -euo pipefail
 name=${1:?usage: recipes/policies.sh moo|rt1|vima_like|moo-oracle|moo-nomask}
 MOO=${MOO:-moo}
@@ -25,6 +27,7 @@ STEPS=${STEPS:-15000}
 OBJECT_CROP=${OBJECT_CROP:-32}
 COLOUR_JITTER=${COLOUR_JITTER:-0.5}
 SKILL_WEIGHT=${SKILL_WEIGHT:-place_upright=2}
+GENERATED=${GENERATED:-1}
 # Each policy is evaluated with the detector whose masks it trained on: MOO miniowl version 5
 # (miniowl-v5), VIMA-like version 4 (miniowl); an earlier MOO release trained with version 2's
 # (DETECTOR=miniowl-v2 OBJECT_CROP=0 COLOUR_JITTER=0 rebuilds that recipe).
@@ -40,14 +43,22 @@ esac
 # 1. demonstrations (seed 0) and held-out validation episodes (seed 1): about 27 minutes on 2 cores
 $MOO collect --out data/paper10k --mix paper --episodes 10000 --workers "$WORKERS" --seed 0 --noise 0.01
 $MOO collect --out data/val --mix paper --episodes 300 --workers "$WORKERS" --seed 1 --noise 0.01
+data=(--data data/paper10k)
+if [ "$name" = moo ] && [ "$GENERATED" != 0 ]; then
+  # procedural objects (new shapes, colours and names from the training builders): about 4 minutes
+  $MOO collect --out data/gen3k --skills pick,move_near --split generated --generated 1000 --episodes 3000 \
+    --workers "$WORKERS" --seed 0 --noise 0.01
+  data=(--data data/paper10k data/gen3k --data-share 0.8 0.2)
+fi
 
 # 2. behaviour cloning, one frame of history and the gripper token, validation every 1000 steps;
 #    MOO's dot tokens also read where each object stands (--lift-tokens: its box lifted onto the table),
 #    and the shipped MOO a full-resolution crop around its first object's dot (--object-crop 32) and one
 #    random light per window (--colour-jitter 0.5), place-upright drawn twice as often
-#    (--skill-weight place_upright=2). The no-mask control has the shipped MOO's recipe, its masks aside
-#    (with no dot its object crop is the image's centre); the oracle control the previous release's (the
-#    object crop and the jitter, no skill weight)
+#    (--skill-weight place_upright=2), a fifth of its windows from the generated-object episodes. The no-mask
+#    control has the previous release's recipe (no generated episodes), its masks aside (with no dot its
+#    object crop is the image's centre); the oracle control the one before it (the object crop and the
+#    jitter, no skill weight, no generated episodes)
 run=runs/$name
 lift=()
 [ "$kind" = moo ] && lift=(--lift-tokens)
@@ -58,7 +69,7 @@ fi
 { [ "$name" = moo ] || [ "$name" = moo-nomask ]; } && [ "$SKILL_WEIGHT" != none ] && lift+=(--skill-weight "$SKILL_WEIGHT")
 resume=()
 [ -f "$run/train_state.pt" ] && resume=(--resume)
-$MOO train --data data/paper10k --val-data data/val --policy "$kind" --preset moo-cpu --history 1 --gripper-token "${lift[@]}" --steps "$STEPS" \
+$MOO train "${data[@]}" --val-data data/val --policy "$kind" --preset moo-cpu --history 1 --gripper-token "${lift[@]}" --steps "$STEPS" \
   --batch 32 --threads 2 --save-every 500 --keep-every 2500 --val-every 1000 --detector "$detector" --out "$run" "${resume[@]}" ${TRAIN_ARGS:-}
 
 # 3. closed loop: five skills x three splits x 50 episodes, with the detector each trained with (the controls: their own mask source)
