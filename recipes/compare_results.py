@@ -27,6 +27,7 @@ it): episodes, and successes of each evaluation, per split.
 from __future__ import annotations
 
 import argparse
+import collections
 import json
 import sys
 from pathlib import Path
@@ -53,17 +54,14 @@ def load_pool(spec: str) -> tuple[dict[tuple, tuple[float, str | None]], str]:
     folders = [Path(p) for p in spec.split("+")]
     if len(set(folders)) < len(folders):
         sys.exit(f"{spec}: a folder appears twice in one pool; give each evaluation once")
-    loaded = [load(f) for f in folders]
-    out, count = {}, {}
-    for records in loaded:
-        for k, (ok, target) in records.items():
-            total, t = out.get(k, (0.0, target))
-            out[k] = (total + ok, t)
-            count[k] = count.get(k, 0) + 1
-    out = {k: (total / count[k], t) for k, (total, t) in out.items()}
-    by_n = {}
-    for n in count.values():
-        by_n[n] = by_n.get(n, 0) + 1
+    total, target, count = collections.Counter(), {}, collections.Counter()
+    for f in folders:
+        for k, (ok, t) in load(f).items():
+            total[k] += ok
+            target.setdefault(k, t)
+            count[k] += 1
+    out = {k: (total[k] / n, target[k]) for k, n in count.items()}
+    by_n = collections.Counter(count.values())
     summary = ", ".join(f"{by_n[n]} averaged over {n} folder{'s' if n > 1 else ''}" for n in sorted(by_n, reverse=True))
     return out, f"{spec}: {len(out)} episodes ({summary})"
 
@@ -93,7 +91,8 @@ def main() -> int:
         ap.error("give two or more evaluation folders")
     pools = [load_pool(f) for f in args.folders]
     runs = [r for r, _ in pools]
-    if any("+" in f for f in args.folders):  # say what each pool averaged
+    pooled = any("+" in f for f in args.folders)
+    if pooled:  # say what each pool averaged
         print("\n".join(line for _, line in pools) + "\n")
     keys = sorted(set.intersection(*(set(r) for r in runs)))
     if not keys:
@@ -102,7 +101,6 @@ def main() -> int:
     succ = np.array([[r[k][0] for k in keys] for r in runs], float)
     rng = np.random.default_rng(0)
     names = [str(f) for f in args.folders]
-    pooled = any("+" in f for f in args.folders)
     tally = ("+/-: episodes where this one's / the baseline's mean success is higher" if pooled
              else "+/-: episodes only this one / only the baseline succeeded in")
     print(f"{len(keys)} episodes in common; difference against {names[0]} (paired bootstrap 95 % interval); {tally}\n")

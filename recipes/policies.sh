@@ -61,8 +61,8 @@ fi
 #    jitter, no skill weight, no generated episodes)
 run=runs/$name
 lift=()
-[ "$kind" = moo ] && lift=(--lift-tokens)
-if [ "$name" = moo ] || [ "$name" = moo-oracle ] || [ "$name" = moo-nomask ]; then
+if [ "$kind" = moo ]; then  # moo and its two controls
+  lift=(--lift-tokens)
   [ "$OBJECT_CROP" != 0 ] && lift+=(--object-crop "$OBJECT_CROP")
   [ "$COLOUR_JITTER" != 0 ] && lift+=(--colour-jitter "$COLOUR_JITTER")
 fi
