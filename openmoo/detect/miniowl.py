@@ -180,6 +180,13 @@ class MiniOwlDetector:
             raise DetectorError(f"miniowl config.json: text_templates must be a list of strings with one {{}} each (where the "
                                 f"description goes), e.g. [\"{{}}\", \"a photo of a {{}}\"]; got {templates!r}")
         self.text_templates = tuple(templates)
+        # the frozen sentence encoder its text projection was trained on (config.json "text_encoder"; versions 1-5: MiniLM-L6)
+        from openmoo.text import DEFAULT, ENCODERS
+
+        self.text_encoder = config.get("text_encoder", DEFAULT)
+        if self.text_encoder not in ENCODERS:
+            raise DetectorError(f"miniowl config.json: text_encoder {self.text_encoder!r} is not one this openmoo knows "
+                                f"({', '.join(ENCODERS)}); a newer openmoo may read these weights")
         self._text: dict[str, torch.Tensor] = {}
         self._reference: dict | None = None  # patch features of the reference images (per-query calibration)
 
@@ -232,7 +239,7 @@ class MiniOwlDetector:
         new = [t for t in dict.fromkeys(texts) if t not in self._text]
         if new:
             templates = self.text_templates
-            emb = torch.from_numpy(TextEncoder.shared().embed([tpl.replace("{}", t) for t in new for tpl in templates]))
+            emb = torch.from_numpy(TextEncoder.shared(self.text_encoder).embed([tpl.replace("{}", t) for t in new for tpl in templates]))
             with torch.no_grad():  # a prompt ensemble: the mean of the templates' query embeddings
                 vecs = self._net.embed_text(emb).view(len(new), len(templates), -1)
                 vecs = vecs[:, 0] if len(templates) == 1 else F.normalize(vecs.mean(1), dim=-1)

@@ -44,6 +44,9 @@ from openmoo.detect.heldout import HELDOUT_GENERATOR_SEEDS, HELDOUT_OBJECTS, HEL
 from openmoo.detect.miniowl import FORMAT_VERSION, NAME, MiniOwl, cxcywh_to_xyxy, exemplar_canvas, image_query_vector
 from openmoo.detect.training.scenes import (MIN_PIXELS, Relations, attribute_negatives, crop, hard_distractors, render_scene,
                                             training_generated_objects, training_recoloured_objects)
+from openmoo.text import DEFAULT as TEXT_DEFAULT
+from openmoo.text import ENCODERS as TEXT_ENCODERS
+from openmoo.text import L3 as TEXT_L3
 
 INIT_NAMES = (NAME, "miniowl-v2", "miniowl-v5")  # --init by name: the shipped weights, version 2 or 5 (openmoo.detect.DETECTORS)
 VERSION = "5"  # bump when the recipe changes: detection caches are keyed by name-version (3: the fixed catalog descriptions; 4: the composition recipe; 5: recoloured catalog shapes)
@@ -290,7 +293,7 @@ def train(args: argparse.Namespace) -> Path:
     if args.recoloured_share > 0:
         generated = generated + training_recoloured_objects(cat, args.procedural_seed, args.recoloured_objects)
     texts, index = training_descriptions(cat, generated)
-    text_table = torch.from_numpy(TextEncoder.shared().embed(texts))
+    text_table = torch.from_numpy(TextEncoder.shared(args.text_encoder).embed(texts))
     model = MiniOwl()
     ema = MiniOwl()
     ema.load_state_dict(model.state_dict())
@@ -384,6 +387,7 @@ def _write_weights(out: Path, args, ema: MiniOwl, step: int, images: int, second
         "format_version": FORMAT_VERSION,
         "version": VERSION,
         "model": {"width": 128, "embed": 128, "text_dim": 384},
+        "text_encoder": args.text_encoder,
         "threshold": 0.0,
         "heldout_objects": list(HELDOUT_OBJECTS),
         "heldout_paraphrase_index": HELDOUT_PARAPHRASE,
@@ -433,8 +437,9 @@ TRAIN_STATE = "train_state.pt"
 # what a resumed run must share with the run it continues (the budget, threads and workers may change)
 _RECIPE = ("batch", "lr", "ema", "bf16", "seed", "scene_skills", "hard_share", "text_noise", "procedural_share", "procedural_seed",
            "procedural_objects", "hard_negatives", "init", "recoloured_share", "recoloured_objects", "exemplars",
-           "image_query_slot")
-_RECIPE_BEFORE = {"recoloured_share": 0.0, "recoloured_objects": 2000, "exemplars": "same", "image_query_slot": "replace"}  # settings added later, as runs before them had them
+           "image_query_slot", "text_encoder")
+_RECIPE_BEFORE = {"recoloured_share": 0.0, "recoloured_objects": 2000, "exemplars": "same", "image_query_slot": "replace",
+                  "text_encoder": TEXT_DEFAULT}  # settings added later, as runs before them had them
 
 
 def _save_state(path: Path, args, model, ema, opt, step: int, images: int, seconds: float) -> None:
@@ -501,6 +506,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    "query in that image; versions 1-5) or extra (a query slot of its own beside the text queries)")
     p.add_argument("--init", default=None, metavar="DETECTOR", help=f"start from these miniowl weights (a folder, {NAME!r} "
                    "for the shipped ones or miniowl-v2 for version 2) instead of random ones: fine-tuning (off: train from scratch)")
+    p.add_argument("--text-encoder", choices=TEXT_ENCODERS, default=TEXT_DEFAULT, help="the frozen sentence encoder that embeds "
+                   f"the queries, recorded in config.json (default {TEXT_DEFAULT}, versions 1-5; {TEXT_L3} needs the text-l3 extra). "
+                   "With --init from weights of the other encoder, the text projection starts from theirs and is fine-tuned")
     p.add_argument("--hard-negatives", action=argparse.BooleanOptionalAction, default=False, help="negatives first of a queried "
                    "object's colour and another shape and of its shape and another colour (off by default; on in the shipped version 4)")
 
