@@ -78,15 +78,15 @@ class TextEncoder:
         hf_logging.disable_progress_bar()  # a "Loading weights" bar on every command is noise
         self.name = check_name(name)
         # both encoders read MiniLM's uncased WordPiece vocabulary (the L3 export ships no tokenizer)
-        vocab = model_path if name == DEFAULT and model_path else _minilm_path()
-        self.tokenizer = AutoTokenizer.from_pretrained(vocab, local_files_only=True)
+        minilm = model_path if name == DEFAULT and model_path else _minilm_path()
+        self.tokenizer = AutoTokenizer.from_pretrained(minilm, local_files_only=True)
         self.device = device
         self._cache: dict[str, np.ndarray] = {}
         if name == DEFAULT:
             import torch
             from transformers import AutoModel
 
-            self.model = AutoModel.from_pretrained(model_path or _minilm_path(), local_files_only=True).eval().to(device)
+            self.model = AutoModel.from_pretrained(minilm, local_files_only=True).eval().to(device)
             self._torch = torch
         else:
             import onnxruntime as ort

@@ -181,12 +181,13 @@ class MiniOwlDetector:
                                 f"description goes), e.g. [\"{{}}\", \"a photo of a {{}}\"]; got {templates!r}")
         self.text_templates = tuple(templates)
         # the frozen sentence encoder its text projection was trained on (config.json "text_encoder"; versions 1-5: MiniLM-L6)
-        from openmoo.text import DEFAULT, ENCODERS
+        from openmoo.text import DEFAULT, check_name
 
-        self.text_encoder = config.get("text_encoder", DEFAULT)
-        if self.text_encoder not in ENCODERS:
-            raise DetectorError(f"miniowl config.json: text_encoder {self.text_encoder!r} is not one this openmoo knows "
-                                f"({', '.join(ENCODERS)}); a newer openmoo may read these weights")
+        try:
+            self.text_encoder = check_name(config.get("text_encoder", DEFAULT))
+        except ValueError as e:
+            raise DetectorError(f"miniowl config.json: text_encoder {config['text_encoder']!r}: {e}; "
+                                "a newer openmoo may read these weights") from None
         self._text: dict[str, torch.Tensor] = {}
         self._reference: dict | None = None  # patch features of the reference images (per-query calibration)
 
