@@ -43,7 +43,7 @@ import torch
 
 from openmoo.data import Dataset
 from openmoo.data.format import DatasetError
-from openmoo.policy import load_named
+from openmoo.policy import load_named, policy_record, trained_detector
 from openmoo.sim.skills import SKILLS
 from openmoo.windows import ValidationSet
 
@@ -61,7 +61,7 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--policy", action="append", help="a shipped name or a checkpoint folder (repeat)")
     p.add_argument("--data", action="append", required=True, help="a moo collect or moo dagger folder (repeat)")
-    p.add_argument("--detector", default="miniowl", help="the mask source, as the policies were trained")
+    p.add_argument("--detector", help="the mask source (default: each policy's own, the one it trained with)")
     p.add_argument("--threads", type=int, default=2)
     p.add_argument("--by-outcome", action="store_true",
                    help="also every step of a rollout folder, split by whether its policy succeeded")
@@ -99,8 +99,9 @@ def main() -> None:
     print("|---|---|---|---|" + "---|" * len(SKILLS) + "---|---|---|")
     for root in args.data:
         for name, policy in policies.items():
+            detector = args.detector or trained_detector(policy_record(name))
             try:
-                vs = ValidationSet(root, policy, args.detector)
+                vs = ValidationSet(root, policy, detector)
             except (DatasetError, ValueError) as e:
                 sys.exit(f"--data {root}: {e}")
             print(row(root, name, vs, policy))
@@ -109,7 +110,7 @@ def main() -> None:
             outcome = [m.get("policy_success") for m in vs.ds.metas]
             if None in outcome:
                 sys.exit(f"--data {root}: not a moo dagger folder (its episodes record no policy_success); --by-outcome splits rollouts only")
-            every = ValidationSet(root, policy, args.detector, max_windows=sys.maxsize)
+            every = ValidationSet(root, policy, detector, max_windows=sys.maxsize)
             pairs = every.pairs
             for label, keep in ((f"{root}, succeeded", True), (f"{root}, failed", False)):
                 every.pairs = [(i, t) for i, t in pairs if bool(outcome[i]) == keep]

@@ -28,7 +28,7 @@ import re
 import numpy as np
 import torch
 
-from openmoo.policy import load_named
+from openmoo.policy import load_named, policy_record, trained_detector
 from openmoo.windows import ValidationSet
 
 TURN_DEG = 2.0  # a label turning the object (roll / pitch) or the wrist (yaw) by more than this
@@ -77,7 +77,7 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--policy", default="moo", help="a shipped name or a checkpoint folder")
     p.add_argument("--val-data", default="data/val", help="held-out episodes (a moo collect folder)")
-    p.add_argument("--detector", default="miniowl")
+    p.add_argument("--detector", help="the mask source (default: the one the policy trained with, as moo eval chooses)")
     p.add_argument("--threads", type=int, default=2)
     p.add_argument("--episodes", metavar="JSONL", help="instead: sort the failures of a moo eval episodes.jsonl")
     args = p.parse_args()
@@ -85,7 +85,8 @@ def main() -> None:
         return closed_loop(args.episodes)
     torch.set_num_threads(args.threads)
     policy = load_named(args.policy).eval()
-    vs = ValidationSet(args.val_data, policy, args.detector, max_windows=10**9)
+    detector = args.detector or trained_detector(policy_record(args.policy))
+    vs = ValidationSet(args.val_data, policy, detector, max_windows=10**9)
     pairs = [(i, t) for i, t in vs.pairs if vs.skills[i] == "place_upright"]
     if not pairs:
         raise SystemExit(f"{args.val_data} has no place_upright episodes")

@@ -99,3 +99,20 @@ def test_results_chart_draws_separate_evaluations_of_the_same_episodes(tmp_path)
     assert r.returncode != 0 and f"{other} holds other episodes" in r.stderr
     r = subprocess.run(run + [str(tmp_path), "--out", str(chart)], capture_output=True, text=True)
     assert r.returncode != 0 and "no episodes.jsonl" in r.stderr
+
+
+def test_user_catalog_objects_counts_every_scene_once_per_object_and_detector(capsys):
+    """Six scenes of the example catalog's six objects: one row per object, and each row's found /
+    wrong box / not found add up to its one scene for each detector."""
+    sys.path.insert(0, str(ROOT / "recipes"))
+    try:
+        import user_catalog_objects
+    finally:
+        sys.path.pop(0)
+    assert user_catalog_objects.main(["--detectors", "miniowl,miniowl-v5", "--catalog", str(ROOT / "tests/data/user_catalog.yaml"),
+                                      "--scenes", "6"]) == 0
+    rows = [line for line in capsys.readouterr().out.splitlines() if line.startswith("| An image of")]
+    assert len(rows) == 6
+    for line in rows:
+        cells = [c.strip() for c in line.strip("|").split("|")[1:]]
+        assert len(cells) == 2 and all(sum(map(int, c.split(" / "))) == 1 for c in cells)
