@@ -4,7 +4,8 @@
 
 ``moo bench-detector --catalog FILE`` reports one "user catalog objects" row over all of a file's
 objects. This splits it: the same scenes (``openmoo.detect.training.bench.user_catalog_scenes``,
-each object in turn as object 0 among hard distractors), each object's first description asked in
+each object but containers in turn as object 0 among hard distractors; a scene where it is too
+hidden is dropped, so an object's count can fall short), each object's first description asked in
 the paper's prompt form, and per detector how often the best box's centre lies on the object
 (found), lies elsewhere (a wrong box), or nothing clears the detector's threshold (not found).
 A row of few objects moves a lot between detectors; this shows whether it is one object or all,
@@ -18,6 +19,8 @@ import collections
 import sys
 
 import torch
+
+from openmoo.argtypes import positive_int
 
 
 def tally(detectors: dict, catalog: tuple[str, ...], scenes: int) -> dict:
@@ -36,26 +39,29 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--detectors", default="miniowl-v5", help="comma-separated backends or miniowl weights folders")
     p.add_argument("--catalog", action="append", required=True, help="a user catalog file (repeatable)")
-    p.add_argument("--scenes", type=int, default=120, help="scenes in all, the objects in turn (default 120)")
-    p.add_argument("--threads", type=int, default=1)
+    p.add_argument("--scenes", type=positive_int, default=120,
+                   help="scenes in all, the objects in turn (default 120; fewer than the objects leaves some out)")
+    p.add_argument("--threads", type=positive_int, default=1)
     args = p.parse_args(argv)
-    if args.scenes < 1:
-        p.error("--scenes must be at least 1")
     torch.set_num_threads(args.threads)
     from openmoo.detect import DetectorError, make_detector
 
-    names = [n.strip() for n in args.detectors.split(",") if n.strip()]
+    names = list(dict.fromkeys(n.strip() for n in args.detectors.split(",") if n.strip()))
+    if not names:
+        p.error("--detectors names no detector (comma-separated backends or miniowl weights folders)")
+    if "oracle" in names:
+        p.error("--detectors: the oracle always finds a catalog object (moo bench-detector prints its rows); name a detector")
     try:
         detectors = {n: make_detector(n) for n in names}
         counts = tally(detectors, tuple(args.catalog), args.scenes)
     except (DetectorError, ValueError, OSError) as e:
         sys.exit(f"user_catalog_objects: {e}")
     queries = sorted({q for _, q in counts})
-    print("| query | " + " | ".join(f"{n}: found / wrong box / not found" for n in names) + " |")
-    print("|---|" + "---|" * len(names))
+    print("| query | scenes | " + " | ".join(f"{n}: found / wrong box / not found" for n in names) + " |")
+    print("|---|---|" + "---|" * len(names))
     for q in queries:
         cells = [counts[(n, q)] for n in names]
-        print(f"| {q} | " + " | ".join(f"{c['found']} / {c['wrong']} / {c['missing']}" for c in cells) + " |")
+        print(f"| {q} | {sum(cells[0].values())} | " + " | ".join(f"{c['found']} / {c['wrong']} / {c['missing']}" for c in cells) + " |")
     return 0
 
 

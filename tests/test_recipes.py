@@ -5,6 +5,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 from openmoo.data.dataset import tall_objects
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -102,8 +104,9 @@ def test_results_chart_draws_separate_evaluations_of_the_same_episodes(tmp_path)
 
 
 def test_user_catalog_objects_counts_every_scene_once_per_object_and_detector(capsys):
-    """Six scenes of the example catalog's six objects: one row per object, and each row's found /
-    wrong box / not found add up to its one scene for each detector."""
+    """Six scenes of the example catalog's six objects: one row per object, and for each detector
+    its found / wrong box / not found add up to the row's scenes; a bad catalog or an empty
+    detector list is a one-line error."""
     sys.path.insert(0, str(ROOT / "recipes"))
     try:
         import user_catalog_objects
@@ -112,7 +115,16 @@ def test_user_catalog_objects_counts_every_scene_once_per_object_and_detector(ca
     assert user_catalog_objects.main(["--detectors", "miniowl,miniowl-v5", "--catalog", str(ROOT / "tests/data/user_catalog.yaml"),
                                       "--scenes", "6"]) == 0
     rows = [line for line in capsys.readouterr().out.splitlines() if line.startswith("| An image of")]
-    assert len(rows) == 6
+    assert 1 <= len(rows) <= 6
+    total = 0
     for line in rows:
         cells = [c.strip() for c in line.strip("|").split("|")[1:]]
-        assert len(cells) == 2 and all(sum(map(int, c.split(" / "))) == 1 for c in cells)
+        scenes = int(cells[0])
+        assert len(cells) == 3 and all(sum(map(int, c.split(" / "))) == scenes for c in cells[1:])
+        total += scenes
+    assert total <= 6
+    with pytest.raises(SystemExit, match="nope.yaml"):
+        user_catalog_objects.main(["--catalog", "nope.yaml", "--scenes", "2"])
+    with pytest.raises(SystemExit):
+        user_catalog_objects.main(["--detectors", ",", "--catalog", str(ROOT / "tests/data/user_catalog.yaml")])
+    assert "names no detector" in capsys.readouterr().err

@@ -2,8 +2,8 @@
 the catalog (standing in for a VLM's internet-scale knowledge), shipped in the repo.
 
 Like OWL-ViT: the image becomes a grid of patch embeddings (16 x 16 at 128 x 128), each with a box
-and a class embedding; a text query is embedded by a frozen sentence encoder (all-MiniLM-L6-v2)
-through a learned projection; a patch's logit for a query is its cosine similarity times a learned
+and a class embedding; a text query is embedded by a frozen sentence encoder (all-MiniLM-L6-v2, or the one
+config.json names as "text_encoder"; openmoo.text) through a learned projection; a patch's logit for a query is its cosine similarity times a learned
 temperature, plus a per-patch learned shift, times a per-patch learned scale. An image query is
 the mean class embedding of the exemplar crop's central patches, from the same image tower.
 
