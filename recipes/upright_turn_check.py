@@ -15,7 +15,8 @@ hand): the share whose yaw has the label's sign.
     python recipes/upright_turn_check.py --episodes results/moo-shipped/moo/episodes.jsonl
 
 instead sorts a closed-loop evaluation's failed place-upright episodes (``moo eval`` writes
-episodes.jsonl) by how they ended, per split, from each episode's reason.
+episodes.jsonl) by how they ended, per split, from each episode's reason; then, over all the files
+given, the share of each object category's episodes that ended stood on its head.
 """
 
 from __future__ import annotations
@@ -71,6 +72,22 @@ def closed_loop(path: str) -> None:
         cells = [count[(sp, name)] for sp in splits]
         if any(cells):
             print(f"| {name} | " + " | ".join(map(str, cells)) + f" | {sum(cells)} |")
+    return rows
+
+
+def heads_by_category(rows: list[dict]) -> None:
+    """Of the episodes whose object was found, the share that ended stood on its head, per catalog category."""
+    from openmoo.catalog import load_catalog
+
+    noun = {o.id: o.category.replace("_", " ") for o in load_catalog()}
+    found = [e for e in rows if not e.get("not_found")]
+    total = collections.Counter(noun.get(e["target"], e["target"]) for e in found)
+    heads = collections.Counter(noun.get(e["target"], e["target"]) for e in found if ending(e) == ENDINGS[1])
+    print("\nstood on its head, by category (episodes whose object was found)")
+    print("| category | episodes | stood on its head |")
+    print("|---|---|---|")
+    for cat in sorted(total, key=lambda c: -heads[c] / total[c]):
+        print(f"| {cat} | {total[cat]} | {heads[cat]} ({heads[cat] / total[cat]:.0%}) |")
 
 
 def main() -> None:
@@ -79,10 +96,12 @@ def main() -> None:
     p.add_argument("--val-data", default="data/val", help="held-out episodes (a moo collect folder)")
     p.add_argument("--detector", help="the mask source (default: the one the policy trained with, as moo eval chooses)")
     p.add_argument("--threads", type=int, default=2)
-    p.add_argument("--episodes", metavar="JSONL", help="instead: sort the failures of a moo eval episodes.jsonl")
+    p.add_argument("--episodes", metavar="JSONL", nargs="+",
+                   help="instead: sort the failures of moo eval episodes.jsonl files (each, then by category over all)")
     args = p.parse_args()
     if args.episodes:
-        return closed_loop(args.episodes)
+        rows = [e for path in args.episodes for e in closed_loop(path)]
+        return heads_by_category(rows)
     torch.set_num_threads(args.threads)
     policy = load_named(args.policy).eval()
     detector = args.detector or trained_detector(policy_record(args.policy))
