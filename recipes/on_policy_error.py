@@ -43,7 +43,7 @@ import torch
 
 from openmoo.data import Dataset
 from openmoo.data.format import DatasetError
-from openmoo.policy import load_named, policy_record, trained_detector
+from openmoo.policy import load_named, trained_detector
 from openmoo.sim.skills import SKILLS
 from openmoo.windows import ValidationSet
 
@@ -99,7 +99,7 @@ def main() -> None:
     print("|---|---|---|---|" + "---|" * len(SKILLS) + "---|---|---|")
     for root in args.data:
         for name, policy in policies.items():
-            detector = args.detector or trained_detector(policy_record(name))
+            detector = args.detector or trained_detector(getattr(policy, "meta", {}))
             try:
                 vs = ValidationSet(root, policy, detector)
             except (DatasetError, ValueError) as e:

@@ -29,7 +29,7 @@ import re
 import numpy as np
 import torch
 
-from openmoo.policy import load_named, policy_record, trained_detector
+from openmoo.policy import load_named, trained_detector
 from openmoo.windows import ValidationSet
 
 TURN_DEG = 2.0  # a label turning the object (roll / pitch) or the wrist (yaw) by more than this
@@ -80,9 +80,12 @@ def heads_by_category(rows: list[dict]) -> None:
     from openmoo.catalog import load_catalog
 
     noun = {o.id: o.category.replace("_", " ") for o in load_catalog()}
-    found = [e for e in rows if not e.get("not_found")]
-    total = collections.Counter(noun.get(e["target"], e["target"]) for e in found)
-    heads = collections.Counter(noun.get(e["target"], e["target"]) for e in found if ending(e) == ENDINGS[1])
+    total, heads = collections.Counter(), collections.Counter()
+    for e in rows:
+        if not e.get("not_found"):
+            cat = noun.get(e["target"], e["target"])
+            total[cat] += 1
+            heads[cat] += ending(e) == ENDINGS[1]
     print("\nstood on its head, by category (episodes whose object was found)")
     print("| category | episodes | stood on its head |")
     print("|---|---|---|")
@@ -104,7 +107,7 @@ def main() -> None:
         return heads_by_category(rows)
     torch.set_num_threads(args.threads)
     policy = load_named(args.policy).eval()
-    detector = args.detector or trained_detector(policy_record(args.policy))
+    detector = args.detector or trained_detector(getattr(policy, "meta", {}))
     vs = ValidationSet(args.val_data, policy, detector, max_windows=10**9)
     pairs = [(i, t) for i, t in vs.pairs if vs.skills[i] == "place_upright"]
     if not pairs:
