@@ -87,3 +87,60 @@ def test_train_detector_records_its_text_encoder_and_resumes_only_with_it(tmp_pa
     assert main(base + ["--steps", "2", "--resume"]) == 2  # the default encoder is another recipe
     assert f"--text-encoder '{L3}' -> '{DEFAULT}'" in capsys.readouterr().err
     assert main(base + ["--steps", "2", "--resume", "--text-encoder", L3]) == 0
+
+
+def test_both_encoders_side_by_side_are_each_encoders_own_vectors():
+    from openmoo.text import BOTH, ConcatEncoder, dim
+
+    enc = TextEncoder.shared(BOTH)
+    assert isinstance(enc, ConcatEncoder) and enc.name == BOTH and dim(BOTH) == 768
+    v = enc.embed(["red soda can", "yellow banana"])
+    assert v.shape == (2, 768) and v.dtype == np.float32
+    assert np.array_equal(v[:, :384], TextEncoder.shared(DEFAULT).embed(["red soda can", "yellow banana"]))
+    assert np.array_equal(v[:, 384:], TextEncoder.shared(L3).embed(["red soda can", "yellow banana"]))
+    with pytest.raises(ValueError, match="TextEncoder.shared"):
+        TextEncoder(name=BOTH)
+
+
+def test_text_noise_keeps_each_encoders_part_unit_length():
+    import torch
+
+    from openmoo.detect.training.train import noisy_text
+
+    emb = torch.from_numpy(TextEncoder.shared(f"{DEFAULT}+{L3}").embed(["red soda can", "blue bowl"]))
+    moved = noisy_text(emb, 0.5, torch.Generator().manual_seed(0))
+    norms = moved.unflatten(-1, (2, 384)).norm(dim=-1)
+    assert torch.allclose(norms, torch.ones(2, 2), atol=1e-5)
+    cos = torch.nn.functional.cosine_similarity(moved[:, :384], emb[:, :384], dim=-1)
+    assert (cos > 0.8).all() and (cos < 0.999).all()
+
+
+def test_init_from_one_encoder_into_both_starts_at_the_same_function_and_refuses_other_widths(tmp_path):
+    import torch
+
+    from openmoo.detect import make_detector
+    from openmoo.detect.miniowl import MiniOwl
+    from openmoo.detect.training.train import _initialise
+    from openmoo.text import BOTH
+
+    v5 = make_detector("miniowl-v5")
+    model, ema = MiniOwl(text_dim=768), MiniOwl(text_dim=768)
+    _initialise("miniowl-v5", model, ema, BOTH)
+    phrases = ["red soda can", "a crimson can of soda", "blue plastic bowl"]
+    with torch.no_grad():
+        want = v5.model.embed_text(torch.from_numpy(TextEncoder.shared(DEFAULT).embed(phrases)))
+        got = ema.embed_text(torch.from_numpy(TextEncoder.shared(BOTH).embed(phrases)))
+    assert torch.allclose(got, want, atol=1e-6)
+    assert model.text_proj[0].weight[:, 384:].abs().sum() == 0  # the L3 half starts at zero, then trains
+    l3_weights = _weights_copy(tmp_path, text_encoder=L3)  # 384-d weights of L3: not the first half of BOTH
+    with pytest.raises(ValueError, match=f"--init .*: those weights read {L3} .384-d.*768-d"):
+        _initialise(str(l3_weights), MiniOwl(text_dim=768), MiniOwl(text_dim=768), BOTH)
+
+
+def test_a_config_whose_encoder_does_not_fit_its_network_is_refused(tmp_path):
+    from openmoo.detect.base import DetectorError
+    from openmoo.detect.miniowl import MiniOwlDetector
+    from openmoo.text import BOTH
+
+    with pytest.raises(DetectorError, match="reads 384-d text embeddings.*768-d"):
+        MiniOwlDetector.load(_weights_copy(tmp_path, text_encoder=BOTH))

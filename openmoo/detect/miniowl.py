@@ -2,7 +2,7 @@
 the catalog (standing in for a VLM's internet-scale knowledge), shipped in the repo.
 
 Like OWL-ViT: the image becomes a grid of patch embeddings (16 x 16 at 128 x 128), each with a box
-and a class embedding; a text query is embedded by a frozen sentence encoder (all-MiniLM-L6-v2, or the one
+and a class embedding; a text query is embedded by a frozen sentence encoder (all-MiniLM-L6-v2, or the one or two
 config.json names as "text_encoder"; openmoo.text) through a learned projection; a patch's logit for a query is its cosine similarity times a learned
 temperature, plus a per-patch learned shift, times a per-patch learned scale. An image query is
 the mean class embedding of the exemplar crop's central patches, from the same image tower.
@@ -188,6 +188,11 @@ class MiniOwlDetector:
         except ValueError as e:
             raise DetectorError(f"miniowl config.json: text_encoder {config['text_encoder']!r}: {e}; "
                                 "a newer openmoo may read these weights") from None
+        from openmoo.text import dim
+
+        if (width := self.model.text_proj[0].in_features) != dim(self.text_encoder):
+            raise DetectorError(f"miniowl config.json: its network reads {width}-d text embeddings and its text_encoder "
+                                f"{self.text_encoder!r} gives {dim(self.text_encoder)}-d ones; the config does not belong to these weights")
         self._text: dict[str, torch.Tensor] = {}
         self._reference: dict | None = None  # patch features of the reference images (per-query calibration)
 

@@ -45,8 +45,11 @@ from openmoo.detect.miniowl import FORMAT_VERSION, NAME, MiniOwl, cxcywh_to_xyxy
 from openmoo.detect.training.scenes import (MIN_PIXELS, Relations, attribute_negatives, crop, hard_distractors, render_scene,
                                             training_generated_objects, training_recoloured_objects)
 from openmoo.text import DEFAULT as TEXT_DEFAULT
-from openmoo.text import ENCODERS as TEXT_ENCODERS
+from openmoo.text import BOTH as TEXT_BOTH
 from openmoo.text import L3 as TEXT_L3
+from openmoo.text import NAMES as TEXT_ENCODERS
+from openmoo.text import dim as text_dim
+from openmoo.text import parts as text_parts
 
 INIT_NAMES = (NAME, "miniowl-v2", "miniowl-v5")  # --init by name: the shipped weights, version 2 or 5 (openmoo.detect.DETECTORS)
 VERSION = "5"  # bump when the recipe changes: detection caches are keyed by name-version (3: the fixed catalog descriptions; 4: the composition recipe; 5: recoloured catalog shapes)
@@ -209,11 +212,16 @@ def noisy_text(emb: torch.Tensor, norm: float, generator: torch.Generator | None
     """Unit text embeddings moved by isotropic noise of the given norm and renormalised (0.5 keeps a
     cosine of ~0.89 to the original): the projection learns to answer for a neighbourhood of each
     trained phrase rather than its exact point, meant to cover where unseen synonyms land (together
-    with the extra colour words: synonyms went from 42.5 to 53.2 %, the two not measured apart)."""
+    with the extra colour words: synonyms went from 42.5 to 53.2 %, the two not measured apart).
+    Embeddings of several encoders side by side (openmoo.text.ConcatEncoder) are moved and
+    renormalised one 384-d part at a time, so each part stays as its encoder makes it."""
     if norm <= 0:
         return emb
-    noise = torch.randn(emb.shape, generator=generator, dtype=emb.dtype) * (norm / emb.shape[-1] ** 0.5)
-    return F.normalize(emb + noise, dim=-1)
+    from openmoo.text import DIM
+
+    part = emb.unflatten(-1, (emb.shape[-1] // DIM, DIM))
+    noise = torch.randn(part.shape, generator=generator, dtype=emb.dtype) * (norm / DIM ** 0.5)
+    return F.normalize(part + noise, dim=-1).flatten(-2)
 
 
 def loss_fn(model: MiniOwl, batch: dict, text_table: torch.Tensor, text_noise: float = 0.0) -> dict:
@@ -294,8 +302,8 @@ def train(args: argparse.Namespace) -> Path:
         generated = generated + training_recoloured_objects(cat, args.procedural_seed, args.recoloured_objects)
     texts, index = training_descriptions(cat, generated)
     text_table = torch.from_numpy(TextEncoder.shared(args.text_encoder).embed(texts))
-    model = MiniOwl()
-    ema = MiniOwl()
+    model = MiniOwl(text_dim=text_dim(args.text_encoder))
+    ema = MiniOwl(text_dim=text_dim(args.text_encoder))
     ema.load_state_dict(model.state_dict())
     opt = torch.optim.AdamW(model.parameters(), lr=args.lr, weight_decay=0.01)
     out = Path(args.out)
@@ -307,7 +315,7 @@ def train(args: argparse.Namespace) -> Path:
         raise ValueError(f"{out} holds an unfinished or finished detector run ({TRAIN_STATE}): continue it with --resume, "
                          "or give another --out")
     elif args.init:
-        _initialise(args.init, model, ema)
+        _initialise(args.init, model, ema, args.text_encoder)
     catalog_ids = [o.id for o in cat if o.id in index]
     # a resumed run renders scenes it has not seen: the stream's seed moves on with the step
     stream = SceneStream(catalog_ids, index, args.seed + 1_000_003 * step, scene_skills=tuple(args.scene_skills.split(",")), hard_share=args.hard_share,
@@ -386,7 +394,7 @@ def _write_weights(out: Path, args, ema: MiniOwl, step: int, images: int, second
     cfg = {
         "format_version": FORMAT_VERSION,
         "version": VERSION,
-        "model": {"width": 128, "embed": 128, "text_dim": 384},
+        "model": {"width": 128, "embed": 128, "text_dim": text_dim(args.text_encoder)},
         "text_encoder": args.text_encoder,
         "threshold": 0.0,
         "heldout_objects": list(HELDOUT_OBJECTS),
@@ -404,9 +412,13 @@ def _write_weights(out: Path, args, ema: MiniOwl, step: int, images: int, second
                        CONFIG: lambda path: path.write_text(json.dumps(cfg, indent=1))})
 
 
-def _initialise(init: str, model: MiniOwl, ema: MiniOwl) -> None:
+def _initialise(init: str, model: MiniOwl, ema: MiniOwl, encoder: str = TEXT_DEFAULT) -> None:
     """Start both the trained and the EMA weights from a miniowl folder (``--init``), e.g. to fine-tune
-    the shipped detector on a new scene mix instead of learning the catalog again from nothing."""
+    the shipped detector on a new scene mix instead of learning the catalog again from nothing.
+
+    Weights of one encoder can start a run of several (``--text-encoder a+b`` from weights of ``a``):
+    the text projection's first layer reads ``a``'s half as they did and ``b``'s half through
+    zero weights, so training starts from exactly their function and learns what ``b`` adds."""
     from openmoo.detect.base import DetectorError
     from openmoo.detect.miniowl import MiniOwlDetector
 
@@ -426,8 +438,18 @@ def _initialise(init: str, model: MiniOwl, ema: MiniOwl) -> None:
         if theirs is not None and list(theirs) != ours:  # what they trained on may be what this run's benchmarks hold out
             raise ValueError(f"--init {init}: those weights were trained with other {key.replace('_', ' ')} ({theirs}) than this "
                              f"code holds out ({ours}); their benchmark rows would not be held out")
+    state = dict(det.model.state_dict())
+    first = "text_proj.0.weight"
+    theirs_dim, ours_dim = state[first].shape[1], model.state_dict()[first].shape[1]
+    if theirs_dim != ours_dim:
+        names = text_parts(encoder)
+        if not (len(names) > 1 and names[0] == det.text_encoder and theirs_dim == text_dim(names[0])):
+            raise ValueError(f"--init {init}: those weights read {det.text_encoder} ({theirs_dim}-d) and this run's "
+                             f"--text-encoder {encoder} is {ours_dim}-d; from them, train {det.text_encoder} or "
+                             f"{det.text_encoder}+another (its new half starts at zero)")
+        state[first] = torch.cat([state[first], state[first].new_zeros(state[first].shape[0], ours_dim - theirs_dim)], 1)
     try:
-        model.load_state_dict(det.model.state_dict())
+        model.load_state_dict(state)
     except RuntimeError as e:  # another architecture
         raise ValueError(f"--init {init}: these weights do not fit this trainer's network ({e})") from None
     ema.load_state_dict(model.state_dict())
@@ -507,8 +529,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--init", default=None, metavar="DETECTOR", help=f"start from these miniowl weights (a folder, {NAME!r} "
                    "for the shipped ones or miniowl-v2 for version 2) instead of random ones: fine-tuning (off: train from scratch)")
     p.add_argument("--text-encoder", choices=TEXT_ENCODERS, default=TEXT_DEFAULT, help="the frozen sentence encoder that embeds "
-                   f"the queries, recorded in config.json (default {TEXT_DEFAULT}, versions 1-5; {TEXT_L3} needs the text-l3 extra). "
-                   "With --init from weights of the other encoder, the text projection starts from theirs and is fine-tuned")
+                   f"the queries, recorded in config.json (default {TEXT_DEFAULT}, versions 1-5; {TEXT_L3} needs the text-l3 extra; "
+                   f"{TEXT_BOTH}: both side by side, 768-d). With --init from weights of another encoder of the same "
+                   f"width, the text projection starts from theirs and is fine-tuned; from {TEXT_DEFAULT} weights, {TEXT_BOTH} "
+                   "starts with the L3 half's weights at zero (the same function as the weights it starts from)")
     p.add_argument("--hard-negatives", action=argparse.BooleanOptionalAction, default=False, help="negatives first of a queried "
                    "object's colour and another shape and of its shape and another colour (off by default; on in the shipped version 4)")
 
