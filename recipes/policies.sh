@@ -13,8 +13,8 @@
 # DETECTOR (moo and vima_like: the masks to train with and to act with; default miniowl-v5 for moo,
 # miniowl, version 4, for vima_like), TRAIN_ARGS (more `moo train` options, e.g. TRAIN_ARGS="--lr 5e-4";
 # word-split), OBJECT_CROP (moo and its two controls: the object crop's size in pixels, default 32; 0: none), COLOUR_JITTER
-# (the same three: one random light per training window, default 0.5), SKILL_WEIGHT (moo and moo-nomask: a skill
-# drawn more often, default place_upright=2; none: every skill by its steps), GENERATED (moo: 1, the
+# (the same three: one random light per training window, default 0.5), SKILL_WEIGHT (moo and its two controls: a skill
+# drawn more often, default place_upright=2; none: every skill by its steps), GENERATED (moo and moo-oracle: 1, the
 # default, collects 3,000 generated-object pick and move-near episodes into data/gen3k and draws a fifth of
 # the windows from them; 0: none). GENERATED=0 rebuilds the previous release; with SKILL_WEIGHT=none as
 # well the one before it; DETECTOR=miniowl COLOUR_JITTER=0 as well the one before that; with
@@ -44,7 +44,7 @@ esac
 $MOO collect --out data/paper10k --mix paper --episodes 10000 --workers "$WORKERS" --seed 0 --noise 0.01
 $MOO collect --out data/val --mix paper --episodes 300 --workers "$WORKERS" --seed 1 --noise 0.01
 data=(--data data/paper10k)
-if [ "$name" = moo ] && [ "$GENERATED" != 0 ]; then
+if { [ "$name" = moo ] || [ "$name" = moo-oracle ]; } && [ "$GENERATED" != 0 ]; then
   # procedural objects (new shapes, colours and names from the training builders): about 4 minutes
   $MOO collect --out data/gen3k --skills pick,move_near --split generated --generated 1000 --episodes 3000 \
     --workers "$WORKERS" --seed 0 --noise 0.01
@@ -55,10 +55,10 @@ fi
 #    MOO's dot tokens also read where each object stands (--lift-tokens: its box lifted onto the table),
 #    and the shipped MOO a full-resolution crop around its first object's dot (--object-crop 32) and one
 #    random light per window (--colour-jitter 0.5), place-upright drawn twice as often
-#    (--skill-weight place_upright=2), a fifth of its windows from the generated-object episodes. The no-mask
+#    (--skill-weight place_upright=2), a fifth of its windows from the generated-object episodes. The oracle
+#    control has the shipped recipe, its masks and boxes aside (the simulator's: runs/moo-oracle-gen). The no-mask
 #    control has the previous release's recipe (no generated episodes), its masks aside (with no dot its
-#    object crop is the image's centre); the oracle control the one before it (the object crop and the
-#    jitter, no skill weight, no generated episodes)
+#    object crop is the image's centre)
 run=runs/$name
 lift=()
 if [ "$kind" = moo ]; then  # moo and its two controls
@@ -66,7 +66,7 @@ if [ "$kind" = moo ]; then  # moo and its two controls
   [ "$OBJECT_CROP" != 0 ] && lift+=(--object-crop "$OBJECT_CROP")
   [ "$COLOUR_JITTER" != 0 ] && lift+=(--colour-jitter "$COLOUR_JITTER")
 fi
-{ [ "$name" = moo ] || [ "$name" = moo-nomask ]; } && [ "$SKILL_WEIGHT" != none ] && lift+=(--skill-weight "$SKILL_WEIGHT")
+{ [ "$name" = moo ] || [ "$name" = moo-oracle ] || [ "$name" = moo-nomask ]; } && [ "$SKILL_WEIGHT" != none ] && lift+=(--skill-weight "$SKILL_WEIGHT")
 resume=()
 [ -f "$run/train_state.pt" ] && resume=(--resume)
 $MOO train "${data[@]}" --val-data data/val --policy "$kind" --preset moo-cpu --history 1 --gripper-token "${lift[@]}" --steps "$STEPS" \

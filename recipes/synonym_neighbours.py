@@ -25,15 +25,15 @@ import re
 
 import numpy as np
 
-from openmoo.text import DEFAULT, ENCODERS, L3
+from openmoo.text import BOTH, DEFAULT, L3, NAMES
 
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--bank", choices=("all", "catalog"), default="all",
                    help="training phrases to search: every phrase of the recipe, or the catalog objects' only (default all)")
-    p.add_argument("--text-encoder", choices=ENCODERS, default=DEFAULT, help=f"the openmoo.text encoder (default {DEFAULT}, "
-                   f"miniowl's so far; {L3} needs the text-l3 extra)")
+    p.add_argument("--text-encoder", choices=NAMES, default=DEFAULT, help=f"the openmoo.text encoder (default {DEFAULT}, "
+                   f"miniowl's so far; {L3} needs the text-l3 extra; {BOTH}: the two side by side, each half unit length)")
     p.add_argument("--show", type=int, default=12, help="print this many synonyms with their nearest phrase (default 12)")
     args = p.parse_args(argv)
 
