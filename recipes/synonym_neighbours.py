@@ -9,7 +9,8 @@ can" by the training phrase all-MiniLM-L6-v2 places nearest it ("red soda can", 
 detector reads a phrase it trained on. That can only work as far as the encoder's nearest phrase
 means the queried object. This measures that ceiling on the benchmark's held-out synonyms
 (``openmoo.detect.heldout.synonym_queries`` of every trainable catalog object), without the
-detector: the share of synonyms whose nearest training phrase (cosine, the encoder's) is one of the
+detector: the share of synonyms whose nearest training phrase (cosine, the encoder's; for two encoders side
+by side, the mean of their cosines) is one of the
 queried object's own, and, word by word, the training word nearest each held-out synonym word.
 
 The training phrases are ``training_descriptions`` of miniowl version 5's recipe (the catalog
@@ -25,7 +26,7 @@ import re
 
 import numpy as np
 
-from openmoo.text import BOTH, DEFAULT, L3, NAMES
+from openmoo.text import BOTH, DEFAULT, L3, NAMES, parts
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -51,6 +52,7 @@ def main(argv: list[str] | None = None) -> int:
         for i in ids:
             owners[i].add(obj_id)
     enc = TextEncoder.shared(args.text_encoder)
+    scale = 1.0 / len(parts(args.text_encoder))  # a dot product of k unit parts is k cosines summed: printed as their mean
     bank = np.concatenate([enc.embed(texts[i:i + 512]) for i in range(0, len(texts), 512)])
     print(f"{len(texts)} training phrases ({args.bank})")
 
@@ -59,7 +61,7 @@ def main(argv: list[str] | None = None) -> int:
         if o.id in HELDOUT_OBJECTS:
             continue
         for q in synonym_queries(o):
-            sims = bank @ enc.embed([q])[0]
+            sims = bank @ enc.embed([q])[0] * scale
             i = int(np.argmax(sims))
             rows.append((q, texts[i], float(sims[i]), o.id in owners[i]))
     right = sum(r[3] for r in rows)
@@ -69,7 +71,7 @@ def main(argv: list[str] | None = None) -> int:
 
     vocab = sorted({w for t in texts for w in re.findall(r"[a-z]+", t.lower())})
     words = sorted({w for q, *_ in rows for w in re.findall(r"[a-z]+", q) if w not in vocab})
-    sims = enc.embed(words) @ enc.embed(vocab).T
+    sims = enc.embed(words) @ enc.embed(vocab).T * scale
     print(f"\nheld-out synonym words and the nearest of the {len(vocab)} training words:")
     for w, s in zip(words, sims):
         top = np.argsort(-s)[:3]

@@ -133,7 +133,8 @@ def test_init_from_one_encoder_into_both_starts_at_the_same_function_and_refuses
     assert torch.allclose(got, want, atol=1e-6)
     assert model.text_proj[0].weight[:, 384:].abs().sum() == 0  # the L3 half starts at zero, then trains
     l3_weights = _weights_copy(tmp_path, text_encoder=L3)  # 384-d weights of L3: not the first half of BOTH
-    with pytest.raises(ValueError, match=f"--init .*: those weights read {L3} .384-d.*768-d"):
+    with pytest.raises(ValueError, match=f"--init .*: those weights read {L3} .384-d.*768-d; from them, --text-encoder can be "
+                                         f"{DEFAULT}, {L3}$"):
         _initialise(str(l3_weights), MiniOwl(text_dim=768), MiniOwl(text_dim=768), BOTH)
 
 
@@ -142,5 +143,25 @@ def test_a_config_whose_encoder_does_not_fit_its_network_is_refused(tmp_path):
     from openmoo.detect.miniowl import MiniOwlDetector
     from openmoo.text import BOTH
 
-    with pytest.raises(DetectorError, match="reads 384-d text embeddings.*768-d"):
+    with pytest.raises(DetectorError, match=f"reads 384-d text embeddings.*768-d.*set \"text_encoder\".*384-d: {DEFAULT}, {L3}"):
         MiniOwlDetector.load(_weights_copy(tmp_path, text_encoder=BOTH))
+
+
+def test_train_detector_on_both_encoders_from_v5_records_768d_and_resumes_only_with_them(tmp_path, capsys):
+    from openmoo.cli import main
+    from openmoo.detect.miniowl import MiniOwlDetector
+    from openmoo.text import BOTH
+
+    out = tmp_path / "owl"
+    base = ["train-detector", "--batch", "2", "--render-workers", "0", "--out", str(out)]
+    assert main(base + ["--steps", "1", "--text-encoder", BOTH, "--init", "miniowl-v5"]) == 0
+    cfg = json.loads((out / "config.json").read_text())
+    assert cfg["model"]["text_dim"] == 768 and cfg["text_encoder"] == BOTH
+    det = MiniOwlDetector.load(out)
+    assert det.text_encoder == BOTH and det.model.text_proj[0].in_features == 768
+    assert len(det.detect(np.zeros((64, 64, 3), np.uint8), ["red soda can"])) == 1
+    capsys.readouterr()
+    # another width is another recipe, reported as one (not as a broken training state)
+    assert main(base + ["--steps", "2", "--resume", "--init", "miniowl-v5"]) == 2
+    err = capsys.readouterr().err
+    assert f"--text-encoder '{BOTH}' -> '{DEFAULT}'" in err and "not a readable" not in err

@@ -188,11 +188,13 @@ class MiniOwlDetector:
         except ValueError as e:
             raise DetectorError(f"miniowl config.json: text_encoder {config['text_encoder']!r}: {e}; "
                                 "a newer openmoo may read these weights") from None
-        from openmoo.text import dim
+        from openmoo.text import NAMES, dim
 
         if (width := self.model.text_proj[0].in_features) != dim(self.text_encoder):
+            fits = ", ".join(n for n in NAMES if dim(n) == width)
             raise DetectorError(f"miniowl config.json: its network reads {width}-d text embeddings and its text_encoder "
-                                f"{self.text_encoder!r} gives {dim(self.text_encoder)}-d ones; the config does not belong to these weights")
+                                f"{self.text_encoder!r} gives {dim(self.text_encoder)}-d ones; set \"text_encoder\" to the one "
+                                f"these weights were trained with ({width}-d: {fits})")
         self._text: dict[str, torch.Tensor] = {}
         self._reference: dict | None = None  # patch features of the reference images (per-query calibration)
 

@@ -444,9 +444,9 @@ def _initialise(init: str, model: MiniOwl, ema: MiniOwl, encoder: str = TEXT_DEF
     if theirs_dim != ours_dim:
         names = text_parts(encoder)
         if not (len(names) > 1 and names[0] == det.text_encoder and theirs_dim == text_dim(names[0])):
+            fits = [n for n in TEXT_ENCODERS if text_dim(n) == theirs_dim or (len(text_parts(n)) > 1 and text_parts(n)[0] == det.text_encoder)]
             raise ValueError(f"--init {init}: those weights read {det.text_encoder} ({theirs_dim}-d) and this run's "
-                             f"--text-encoder {encoder} is {ours_dim}-d; from them, train {det.text_encoder} or "
-                             f"{det.text_encoder}+another (its new half starts at zero)")
+                             f"--text-encoder {encoder} is {ours_dim}-d; from them, --text-encoder can be {', '.join(fits)}")
         state[first] = torch.cat([state[first], state[first].new_zeros(state[first].shape[0], ours_dim - theirs_dim)], 1)
     try:
         model.load_state_dict(state)
@@ -475,19 +475,26 @@ def _save_state(path: Path, args, model, ema, opt, step: int, images: int, secon
 def _resume(path: Path, args, model, ema, opt) -> tuple[int, int, float]:
     if not path.exists():
         raise ValueError(f"--resume: {path} does not exist (no detector run to continue in {path.parent}); drop --resume to start one")
+    def unreadable(e: Exception) -> ValueError:  # a truncated or foreign file
+        return ValueError(f"--resume: {path} is not a readable detector training state ({type(e).__name__}: {e}); "
+                          "delete it to start over")
+
     try:
         st = torch.load(path, map_location="cpu", weights_only=False)
-        model.load_state_dict(st["model"])
-        ema.load_state_dict(st["ema"])
-        opt.load_state_dict(st["optimizer"])
-    except Exception as e:  # a truncated or foreign file
-        raise ValueError(f"--resume: {path} is not a readable detector training state ({type(e).__name__}: {e}); "
-                         "delete it to start over") from None
-    recipe = _RECIPE_BEFORE | st["recipe"]  # a state saved before a setting existed was made without it
+        recipe = _RECIPE_BEFORE | st["recipe"]  # a state saved before a setting existed was made without it
+    except Exception as e:
+        raise unreadable(e) from None
+    # the recipe first: another text encoder is another network width, which loading would report as a broken file
     changed = [f"--{k.replace('_', '-')} {recipe.get(k)!r} -> {getattr(args, k)!r}" for k in _RECIPE if recipe.get(k) != getattr(args, k)]
     if changed:
         raise ValueError(f"--resume: the run in {path.parent} was made with another recipe ({'; '.join(changed)}); "
                          "resume with its settings, or give another --out")
+    try:
+        model.load_state_dict(st["model"])
+        ema.load_state_dict(st["ema"])
+        opt.load_state_dict(st["optimizer"])
+    except Exception as e:
+        raise unreadable(e) from None
     return int(st["step"]), int(st["images"]), float(st["seconds"])
 
 
@@ -527,10 +534,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    "an image's queries: replace (it takes the place of the first text query, whose object then has no text "
                    "query in that image; versions 1-5) or extra (a query slot of its own beside the text queries)")
     p.add_argument("--init", default=None, metavar="DETECTOR", help=f"start from these miniowl weights (a folder, {NAME!r} "
-                   "for the shipped ones or miniowl-v2 for version 2) instead of random ones: fine-tuning (off: train from scratch)")
+                   "for the shipped ones, miniowl-v2 or miniowl-v5 for versions 2 and 5) instead of random ones: fine-tuning (off: train from scratch)")
     p.add_argument("--text-encoder", choices=TEXT_ENCODERS, default=TEXT_DEFAULT, help="the frozen sentence encoder that embeds "
                    f"the queries, recorded in config.json (default {TEXT_DEFAULT}, versions 1-5; {TEXT_L3} needs the text-l3 extra; "
-                   f"{TEXT_BOTH}: both side by side, 768-d). With --init from weights of another encoder of the same "
+                   f"{TEXT_BOTH}: both side by side, 768-d, the extra too). With --init from weights of another encoder of the same "
                    f"width, the text projection starts from theirs and is fine-tuned; from {TEXT_DEFAULT} weights, {TEXT_BOTH} "
                    "starts with the L3 half's weights at zero (the same function as the weights it starts from)")
     p.add_argument("--hard-negatives", action=argparse.BooleanOptionalAction, default=False, help="negatives first of a queried "
