@@ -37,7 +37,7 @@ EVAL_SEED = 2_000_000  # moo eval's first seed (openmoo.evaluate)
 BANDS = ((0.0, 0.03, "flat (top < 3 cm)"), (0.03, 0.10, "medium (3-10 cm)"), (0.10, 1.0, "tall (top >= 10 cm)"))
 
 
-def check(policy: str, split: str, episodes: int, detector: str, per_episode: bool) -> list[dict]:
+def check(policy: str, split: str, episodes: int, detector: str | None, per_episode: bool) -> list[dict]:
     agent = make_agent(policy, detector)
     env = TabletopEnv(skill="pick", split=split, segmentation=False, image_size=agent.image_size)
     expert = Expert()
@@ -99,7 +99,7 @@ def main() -> None:
     p.add_argument("--policy", default="moo", help="a shipped policy name or a checkpoint folder")
     p.add_argument("--split", default="seen", choices=("seen", "unseen_object", "unseen_category"))
     p.add_argument("--episodes", type=int, default=50)
-    p.add_argument("--detector", default="miniowl")
+    p.add_argument("--detector", help="the mask source (default: the one the policy trained with, as moo eval chooses)")
     p.add_argument("--threads", type=int, default=1)
     p.add_argument("--per-episode", action="store_true")
     args = p.parse_args()
