@@ -46,6 +46,7 @@ from openmoo.detect.training.scenes import (MIN_PIXELS, Relations, attribute_neg
                                             training_generated_objects, training_recoloured_objects)
 from openmoo.text import DEFAULT as TEXT_DEFAULT
 from openmoo.text import BOTH as TEXT_BOTH
+from openmoo.text import DIM as TEXT_DIM
 from openmoo.text import L3 as TEXT_L3
 from openmoo.text import NAMES as TEXT_ENCODERS
 from openmoo.text import dim as text_dim
@@ -217,10 +218,8 @@ def noisy_text(emb: torch.Tensor, norm: float, generator: torch.Generator | None
     renormalised one 384-d part at a time, so each part stays as its encoder makes it."""
     if norm <= 0:
         return emb
-    from openmoo.text import DIM
-
-    part = emb.unflatten(-1, (emb.shape[-1] // DIM, DIM))
-    noise = torch.randn(part.shape, generator=generator, dtype=emb.dtype) * (norm / DIM ** 0.5)
+    part = emb.unflatten(-1, (emb.shape[-1] // TEXT_DIM, TEXT_DIM))
+    noise = torch.randn(part.shape, generator=generator, dtype=emb.dtype) * (norm / TEXT_DIM ** 0.5)
     return F.normalize(part + noise, dim=-1).flatten(-2)
 
 
@@ -442,9 +441,9 @@ def _initialise(init: str, model: MiniOwl, ema: MiniOwl, encoder: str = TEXT_DEF
     first = "text_proj.0.weight"
     theirs_dim, ours_dim = state[first].shape[1], model.state_dict()[first].shape[1]
     if theirs_dim != ours_dim:
-        names = text_parts(encoder)
-        if not (len(names) > 1 and names[0] == det.text_encoder and theirs_dim == text_dim(names[0])):
-            fits = [n for n in TEXT_ENCODERS if text_dim(n) == theirs_dim or (len(text_parts(n)) > 1 and text_parts(n)[0] == det.text_encoder)]
+        # (the detector's load checked that their width is their encoder's)
+        if text_parts(encoder)[0] != det.text_encoder:
+            fits = [n for n in TEXT_ENCODERS if text_parts(n)[0] == det.text_encoder or text_dim(n) == theirs_dim]
             raise ValueError(f"--init {init}: those weights read {det.text_encoder} ({theirs_dim}-d) and this run's "
                              f"--text-encoder {encoder} is {ours_dim}-d; from them, --text-encoder can be {', '.join(fits)}")
         state[first] = torch.cat([state[first], state[first].new_zeros(state[first].shape[0], ours_dim - theirs_dim)], 1)
