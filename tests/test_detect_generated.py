@@ -129,10 +129,11 @@ def test_train_detector_smoke_run_with_procedural_objects_and_hard_negatives(tmp
     out = tmp_path / "owl"
     assert main(["train-detector", "--steps", "2", "--batch", "3", "--render-workers", "0", "--procedural-share", "0.7",
                  "--procedural-objects", "20", "--hard-negatives", "--recoloured-share", "0.3", "--recoloured-objects", "20",
-                 "--out", str(out)]) == 0
+                 "--recoloured-balance", "--out", str(out)]) == 0
     cfg = json.loads((out / "config.json").read_text())
     assert cfg["train"]["procedural_share"] == 0.7 and cfg["train"]["hard_negatives"] is True
     assert cfg["train"]["recoloured_share"] == 0.3 and cfg["train"]["recoloured_objects"] == 20
+    assert cfg["train"]["recoloured_balance"] is True
     assert cfg["heldout_generator_seeds"] == list(HELDOUT_GENERATOR_SEEDS)
     assert len(MiniOwlDetector.load(out).detect(np.zeros((128, 128, 3), np.uint8), ["An image of a teal striped block"])) == 1
 
@@ -169,16 +170,18 @@ def test_bench_reports_generated_and_user_catalog_rows(tmp_path):
         next(user_catalog_scenes((str(bowls),), 1, progress=False))
 
 
-def test_recoloured_catalog_shapes_keep_heldout_combinations_and_strings_out():
+@pytest.mark.parametrize("balance", [False, True])
+def test_recoloured_catalog_shapes_keep_heldout_combinations_and_strings_out(balance):
     """Catalog shapes in new colours: deterministic, every description names the object's new
     colour and its category, none repeats a held-out string or word, and no held-out object's
-    (category, basic colour) is ever built; they render and a training stream queries them."""
+    (category, basic colour) is ever built, whichever way the colours are drawn; they render and a
+    training stream queries them."""
     from openmoo.detect.heldout import HELDOUT_OBJECTS, HELDOUT_PARAPHRASE, heldout_colour_words
     from openmoo.detect.training.train import SceneStream, training_descriptions
 
     cat = load_catalog()
-    rec = training_recoloured_objects(cat, 1, 600)
-    assert [o.params for o in rec] == [o.params for o in training_recoloured_objects(cat, 1, 600)]
+    rec = training_recoloured_objects(cat, 1, 600, balance)
+    assert [o.params for o in rec] == [o.params for o in training_recoloured_objects(cat, 1, 600, balance)]
     assert len(rec) == 600 and len({o.name for o in rec}) == 600 and len({o.category for o in rec}) > 30
     held = [cat.get(i) for i in HELDOUT_OBJECTS]
     banned = {o.descriptions[HELDOUT_PARAPHRASE] for o in cat} | {d for h in held for d in h.descriptions}
@@ -196,10 +199,39 @@ def test_recoloured_catalog_shapes_keep_heldout_combinations_and_strings_out():
     rgb, seg, scene = render_scene(list(cat), np.random.default_rng(0), first=rec[0], extra=[rec[1]], n_range=(3, 4))
     assert scene[0] is rec[0] and (seg == 0).sum() > 12
     texts, index = training_descriptions(cat, rec[:30])
-    stream = SceneStream([o.id for o in cat if o.id in index], index, 0, recoloured_share=1.0, recoloured_objects=30)
+    stream = SceneStream([o.id for o in cat if o.id in index], index, 0, recoloured_share=1.0, recoloured_objects=30,
+                         recoloured_balance=balance)
     names = {d for o in rec[:30] for d in o.descriptions}
     it = iter(stream)
     assert names & {texts[i] for _ in range(3) for i in next(it)["q"].tolist() if i >= 0}
+
+
+def test_balanced_recolouring_draws_the_palette_s_small_colour_families_more_often():
+    """--recoloured-balance: a colour family first, then a colour of it, so the families with few
+    palette colours (black, white, silver, gold) are not left to a few percent of the pool; the
+    default keeps version 5's pool draw for draw."""
+    from collections import Counter
+
+    from openmoo.catalog.colours import families
+
+    cat = load_catalog()
+
+    def share(pool, family):
+        return sum(family in families(o.params["color"]) for o in pool) / len(pool)
+
+    default, balanced = training_recoloured_objects(cat, 1, 1000), training_recoloured_objects(cat, 1, 1000, balance=True)
+    assert [o.name for o in default] != [o.name for o in balanced]
+    for family in ("black", "white", "silver", "gold"):
+        assert share(balanced, family) > 1.3 * share(default, family), family
+    counts = Counter(f for o in balanced for f in families(o.params["color"]))
+    assert max(counts.values()) < 3 * min(counts[f] for f in ("black", "white", "red", "blue", "green"))  # default: 6.3x
+
+
+def test_recoloured_balance_without_recoloured_shapes_is_refused(tmp_path, capsys):
+    from openmoo.cli import main
+
+    assert main(["train-detector", "--steps", "1", "--recoloured-balance", "--out", str(tmp_path / "owl")]) == 2
+    assert "--recoloured-share" in capsys.readouterr().err and not (tmp_path / "owl").exists()
 
 
 def test_other_scene_exemplars_come_from_another_render_of_the_queried_object():

@@ -70,13 +70,18 @@ def training_generated_objects(seed: int, n: int) -> list:
     return generate_objects(seed, n, exclude_words=heldout_colour_words(), accept=lambda k, c: not heldout_combo(k, c))
 
 
-def training_recoloured_objects(catalog, seed: int, n: int) -> list:
+def training_recoloured_objects(catalog, seed: int, n: int, balance: bool = False) -> list:
     """Catalog shapes in new colours, for training composition: each a trainable catalog object (not
     held out) with its main colour replaced by a palette colour of another basic colour, named by
     that colour and its category's noun and synonyms ("teal soda can", "teal can of soda"). Never a
     held-out object's (category, basic colour), so "black soda can" stays a combination the detector
     has not seen, and never a held-out string (a catalog object's held-out paraphrase, a held-out
-    colour word). Deterministic from ``seed``; ``split`` is "generated" (every phrasing trains)."""
+    colour word). Deterministic from ``seed``; ``split`` is "generated" (every phrasing trains).
+
+    The colour is drawn from the palette as a whole (version 5's pool), or with ``balance`` first a
+    basic colour family uniformly, then a palette colour of that family: the palette's 103 colours
+    hold 22 greens and 3 blacks, so a palette-wide draw gives black 3.5 % of the pool, white 5 % and
+    blue 20 %."""
     import dataclasses
 
     from openmoo.catalog.colours import families, text_families
@@ -91,11 +96,20 @@ def training_recoloured_objects(catalog, seed: int, n: int) -> list:
     if not bases or n <= 0:
         return []
     rng = np.random.default_rng([seed, 7])
+    by_family: dict[str, list[str]] = {}
+    for c in colours:
+        for f in sorted(families(c)):
+            by_family.setdefault(f, []).append(c)
+    fams = sorted(by_family)
     out, names = [], set()
     for _ in range(100 * n):
         if len(out) == n:
             break
-        base, colour = bases[rng.integers(len(bases))], colours[rng.integers(len(colours))]
+        if balance:
+            family = by_family[fams[rng.integers(len(fams))]]
+            base, colour = bases[rng.integers(len(bases))], family[rng.integers(len(family))]
+        else:
+            base, colour = bases[rng.integers(len(bases))], colours[rng.integers(len(colours))]
         fam = families(colour)
         if fam & text_families(base.color) or any(h.category == base.category and fam & text_families(h.color) for h in held):
             continue

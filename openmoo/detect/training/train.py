@@ -66,11 +66,12 @@ class SceneStream(torch.utils.data.IterableDataset):
                  pos_per_image: int = 4, neg_per_image: int = 8, image_query_share: float = 0.25, scene_skills: tuple = ("pick",),
                  hard_share: float = 0.0, procedural_share: float = 0.0, procedural_seed: int = 1, procedural_objects: int = 0,
                  hard_negatives: bool = False, recoloured_share: float = 0.0, recoloured_objects: int = 0, exemplars: str = "same",
-                 image_query_slot: str = "replace"):
+                 image_query_slot: str = "replace", recoloured_balance: bool = False):
         """``obj_ids``: the catalog objects to render; ``desc_index``: object id -> indices of its
         training strings (catalog and, with ``procedural_share`` > 0, the ``procedural_objects``
         generated objects of ``procedural_seed``; with ``recoloured_share`` > 0, the
-        ``recoloured_objects`` recoloured catalog shapes of the same seed). ``exemplars``: where an
+        ``recoloured_objects`` recoloured catalog shapes of the same seed, their colours balanced over the basic
+        families with ``recoloured_balance``). ``exemplars``: where an
         image query's crop comes from: "same" (the queried object in this very image) or "other" (the
         same object rendered in another scene, pose, light and table, as the benchmark and a user
         give one). ``image_query_slot``: "replace" turns text query 0 into the image query of its object
@@ -85,7 +86,7 @@ class SceneStream(torch.utils.data.IterableDataset):
         self.obj_ids, self.desc_index, self.seed = obj_ids, desc_index, seed
         self.procedural_share, self.procedural_seed, self.procedural_objects = procedural_share, procedural_seed, procedural_objects
         self.hard_negatives = hard_negatives
-        self.recoloured_share, self.recoloured_objects = recoloured_share, recoloured_objects
+        self.recoloured_share, self.recoloured_objects, self.recoloured_balance = recoloured_share, recoloured_objects, recoloured_balance
         self.scene_skills = tuple(scene_skills)
         self.hard_share = hard_share
         self.image_query_share = image_query_share
@@ -100,7 +101,7 @@ class SceneStream(torch.utils.data.IterableDataset):
         cat = load_catalog()
         objs = [cat.get(i) for i in self.obj_ids]
         generated = training_generated_objects(self.procedural_seed, self.procedural_objects) if self.procedural_share > 0 else []
-        recoloured = (training_recoloured_objects(cat, self.procedural_seed, self.recoloured_objects)
+        recoloured = (training_recoloured_objects(cat, self.procedural_seed, self.recoloured_objects, self.recoloured_balance)
                       if self.recoloured_share > 0 else [])
         pool = objs + generated + recoloured  # what negatives are drawn from on the new paths
         index = Relations(pool) if generated or recoloured or self.hard_negatives else None  # describes() over the pool, as arrays
@@ -296,9 +297,12 @@ def train(args: argparse.Namespace) -> Path:
     cat = load_catalog()
     if args.recoloured_share > 0 and args.recoloured_objects == 0:
         raise ValueError("--recoloured-share needs a pool: --recoloured-objects N (N >= 1)")
+    if args.recoloured_balance and args.recoloured_share == 0:
+        raise ValueError("--recoloured-balance sets how the recoloured shapes' colours are drawn: give --recoloured-share P (> 0) "
+                         "as well, or drop it")
     generated = training_generated_objects(args.procedural_seed, args.procedural_objects) if args.procedural_share > 0 else []
     if args.recoloured_share > 0:
-        generated = generated + training_recoloured_objects(cat, args.procedural_seed, args.recoloured_objects)
+        generated = generated + training_recoloured_objects(cat, args.procedural_seed, args.recoloured_objects, args.recoloured_balance)
     texts, index = training_descriptions(cat, generated)
     text_table = torch.from_numpy(TextEncoder.shared(args.text_encoder).embed(texts))
     model = MiniOwl(text_dim=text_dim(args.text_encoder))
@@ -321,7 +325,7 @@ def train(args: argparse.Namespace) -> Path:
                          procedural_share=args.procedural_share, procedural_seed=args.procedural_seed,
                          procedural_objects=args.procedural_objects, hard_negatives=args.hard_negatives,
                          recoloured_share=args.recoloured_share, recoloured_objects=args.recoloured_objects, exemplars=args.exemplars,
-                         image_query_slot=args.image_query_slot)
+                         image_query_slot=args.image_query_slot, recoloured_balance=args.recoloured_balance)
     loader = torch.utils.data.DataLoader(stream, batch_size=args.batch, num_workers=args.render_workers, prefetch_factor=4 if args.render_workers else None)
     out.mkdir(parents=True, exist_ok=True)
     if step:
@@ -404,7 +408,7 @@ def _write_weights(out: Path, args, ema: MiniOwl, step: int, images: int, second
                   "bf16": args.bf16, "seed": args.seed, "scene_skills": args.scene_skills, "hard_share": args.hard_share,
                   "text_noise": args.text_noise, "procedural_share": args.procedural_share, "procedural_seed": args.procedural_seed,
                   "procedural_objects": args.procedural_objects, "hard_negatives": args.hard_negatives,
-                  "recoloured_share": args.recoloured_share, "recoloured_objects": args.recoloured_objects, "exemplars": args.exemplars, "image_query_slot": args.image_query_slot, "init": args.init, "lr_schedule": "200-step warm-up, cosine to 5 %", "trained_on": "CPU, 2 cores" if not torch.cuda.is_available() else "GPU",
+                  "recoloured_share": args.recoloured_share, "recoloured_objects": args.recoloured_objects, "recoloured_balance": args.recoloured_balance, "exemplars": args.exemplars, "image_query_slot": args.image_query_slot, "init": args.init, "lr_schedule": "200-step warm-up, cosine to 5 %", "trained_on": "CPU, 2 cores" if not torch.cuda.is_available() else "GPU",
                   "finished": finished, "budget": f"{args.steps} steps" if args.steps else f"{args.minutes:g} min"},
     }
     write_folder(out, {WEIGHTS: lambda path: save_file(state, str(path)),
@@ -458,9 +462,9 @@ TRAIN_STATE = "train_state.pt"
 # what a resumed run must share with the run it continues (the budget, threads and workers may change)
 _RECIPE = ("batch", "lr", "ema", "bf16", "seed", "scene_skills", "hard_share", "text_noise", "procedural_share", "procedural_seed",
            "procedural_objects", "hard_negatives", "init", "recoloured_share", "recoloured_objects", "exemplars",
-           "image_query_slot", "text_encoder")
+           "image_query_slot", "text_encoder", "recoloured_balance")
 _RECIPE_BEFORE = {"recoloured_share": 0.0, "recoloured_objects": 2000, "exemplars": "same", "image_query_slot": "replace",
-                  "text_encoder": TEXT_DEFAULT}  # settings added later, as runs before them had them
+                  "text_encoder": TEXT_DEFAULT, "recoloured_balance": False}  # settings added later, as runs before them had them
 
 
 def _save_state(path: Path, args, model, ema, opt, step: int, images: int, seconds: float) -> None:
@@ -526,6 +530,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    "colour (scenes.training_recoloured_objects, from --procedural-seed), queried as '<colour> <noun>' (0: none); "
                    "--procedural-share then applies to the other scenes")
     p.add_argument("--recoloured-objects", type=non_negative_int, default=2000, help="size of the pool of recoloured catalog shapes")
+    p.add_argument("--recoloured-balance", action="store_true", help="draw each recoloured shape's colour family (red, black, "
+                   "white, ...) uniformly, then a palette colour of it, instead of a palette colour at random (version 5: the "
+                   "palette holds 22 greens and 3 blacks, so black is 3.5 %% of that pool)")
     p.add_argument("--exemplars", choices=EXEMPLAR_SOURCES, default="same", help="where an image query's exemplar crop comes "
                    "from: same (the queried object in the training image itself; versions 1-5) or other (the same object "
                    "rendered in another scene, as the benchmark's image queries and a user's photo are)")
