@@ -128,3 +128,28 @@ def test_user_catalog_objects_counts_every_scene_once_per_object_and_detector(ca
     with pytest.raises(SystemExit):
         user_catalog_objects.main(["--detectors", ",", "--catalog", str(ROOT / "tests/data/user_catalog.yaml")])
     assert "names no detector" in capsys.readouterr().err
+
+
+def test_not_found_check_rebuilds_the_missed_scene_and_scores_the_object_it_names(tmp_path, capsys):
+    """A one-episode evaluation whose reason names the missed object: its scene is rebuilt from the
+    record's skill, split and seed, and the named object gets one row (one episode, missed once, its
+    best box scored); a folder without records is a one-line error."""
+    sys.path.insert(0, str(ROOT / "recipes"))
+    try:
+        import not_found_check
+    finally:
+        sys.path.pop(0)
+    folder = tmp_path / "moo"
+    folder.mkdir()
+    record = {"skill": "pick", "split": "unseen_object", "variant": "default", "k": 22, "seed": 2000022,
+              "instruction": "pick black soda can", "target": "black_soda_can", "queries": [], "success": False,
+              "reason": "object not found: black soda can was not found in the image; no mask can be made", "not_found": True}
+    (folder / "episodes.jsonl").write_text(json.dumps(record) + "\n")
+    (folder / "eval.json").write_text(json.dumps({"policy": "moo", "detector": "miniowl-v5"}))
+    assert not_found_check.main([str(folder), "--per-object", "3"]) == 0
+    rows = [line for line in capsys.readouterr().out.splitlines() if line.startswith("| black soda can")]
+    assert len(rows) == 1
+    cells = [c.strip() for c in rows[0].strip("|").split("|")]
+    assert cells[1:3] == ["1", "1"] and 0.0 <= float(cells[3].split()[0]) <= 1.0 and cells[4] in ("0", "1")
+    with pytest.raises(SystemExit, match="episodes.jsonl does not exist"):
+        not_found_check.main([str(tmp_path / "nowhere")])

@@ -1,0 +1,114 @@
+"""Why does an evaluation report "object not found"? The detector's scores on the instruction objects.
+
+    python recipes/not_found_check.py results/gen/moo
+    python recipes/not_found_check.py results/gen/moo --detector runs/miniowl-bal --per-object 10
+
+Reads a `moo eval` folder (``eval.json`` names the detector it ran with; ``--detector`` asks
+another one), rebuilds the first frame of its episodes (the same skill, split, variant and seed,
+so the same scene) and puts each episode's instruction objects to the detector as the evaluation
+did. Per object (the objects some "not found" episode missed, and with ``--all`` every instruction
+object; up to ``--per-object`` episodes each, those that missed it first) it prints how many of
+those episodes missed it, the median and lowest score of its best box, how often that box's centre
+lies on the object's own pixels, and how often the detector finds it at its threshold.
+
+Reading it: a best box on the object with a score under the threshold is a confidence miss (the
+object is localised, and rejected); a best box elsewhere is a localisation miss.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import re
+import sys
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+
+from openmoo.detect import get_detector
+from openmoo.episode import text_queries
+from openmoo.sim.env import TabletopEnv
+
+IMAGE_SIZE = 128  # the camera frames the policies (and so the evaluations' detectors) see
+
+
+_MISSED = re.compile(r"object not found: (.+?) was not found")  # openmoo.mask.render_mask's wording
+
+
+def _missed(record: dict, query) -> bool:
+    """Whether this evaluation record's "object not found" names ``query`` (openmoo.mask.render_mask's wording)."""
+    m = _MISSED.match(record.get("reason", "")) if record.get("not_found") else None
+    return bool(m) and m.group(1) == str(query)
+
+
+def check(folder: Path, detector: str | None, per_object: int, every: bool) -> tuple[str, list[dict]]:
+    records = folder / "episodes.jsonl"
+    if not records.exists():
+        raise SystemExit(f"not_found_check: {records} does not exist; give a `moo eval --out` folder (e.g. results/gen/moo)")
+    eps = [json.loads(line) for line in records.read_text().splitlines() if line.strip()]
+    meta = json.loads((folder / "eval.json").read_text()) if (folder / "eval.json").exists() else {}
+    name = detector or meta.get("detector")
+    if not name or name in ("oracle", "none"):
+        raise SystemExit(f"not_found_check: {folder} ran with detector {name!r}; give --detector NAME (a miniowl name or folder)")
+    det = get_detector(name)
+    envs: dict[tuple, TabletopEnv] = {}
+
+    def scene(e):
+        key = (e["skill"], e["split"], e.get("variant", "default"))
+        if key not in envs:
+            envs[key] = TabletopEnv(skill=key[0], split=key[1], variant=key[2], segmentation=True, image_size=IMAGE_SIZE)
+        obs, info = envs[key].reset(seed=e["seed"])
+        return obs, info, text_queries(envs[key], obs)
+
+    # the objects the evaluation missed, by the name its reason gives; their missed episodes first
+    missed = {m.group(1) for e in eps if e.get("not_found") and (m := _MISSED.match(e.get("reason", "")))}
+    order = sorted(eps, key=lambda e: not e.get("not_found"))
+    per: dict[str, dict] = defaultdict(lambda: {"episodes": 0, "not_found": 0, "scores": [], "on": 0, "found": 0})
+    for e in order:
+        wanted = [n for n in missed if n in e["instruction"] and per[n]["episodes"] < per_object]
+        if not (every or wanted):
+            continue
+        obs, info, queries = scene(e)
+        results = det.detect(obs["rgb"], queries, top_k=1, threshold=-1e9)
+        found = det.detect(obs["rgb"], queries, top_k=1)
+        h, w = obs["seg"].shape
+        for i, (q, r, f) in enumerate(zip(queries, results, found)):
+            row = per[str(q)]
+            if not (every or str(q) in missed) or row["episodes"] >= per_object:
+                continue
+            cx, cy = r.best.centre
+            row["episodes"] += 1
+            row["not_found"] += int(_missed(e, q))
+            row["scores"].append(r.best.score)
+            row["on"] += int(obs["seg"][min(int(cy), h - 1), min(int(cx), w - 1)] == i)
+            row["found"] += int(f.found)
+    rows = [{"object": name_, "episodes": r["episodes"], "not_found": r["not_found"], "median": float(np.median(r["scores"])),
+             "lowest": float(np.min(r["scores"])), "on_object": r["on"], "found": r["found"]}
+            for name_, r in sorted(per.items()) if r["episodes"]]
+    return name, rows
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("folder", type=Path, help="a `moo eval` output folder holding episodes.jsonl (e.g. results/gen/moo)")
+    p.add_argument("--detector", default=None, help="the detector to ask (default: the one eval.json records)")
+    p.add_argument("--per-object", type=int, default=20, help="episodes per object at most, its missed ones first (default 20)")
+    p.add_argument("--all", action="store_true", help="every instruction object, not only those with a 'not found'")
+    args = p.parse_args(argv)
+    if args.per_object < 1:
+        p.error(f"--per-object is a number of episodes, >= 1; got {args.per_object}")
+    name, rows = check(args.folder, args.detector, args.per_object, args.all)
+    print(f"{args.folder}: each instruction object's best box, detector {name} (found: at its own threshold)")
+    print("| object | episodes | missed in the evaluation | best score, median (lowest) | best box on the object | found now |")
+    print("|---|---|---|---|---|---|")
+    for r in rows:
+        print(f"| {r['object']} | {r['episodes']} | {r['not_found']} | {r['median']:.2f} ({r['lowest']:.2f}) | "
+              f"{r['on_object']} | {r['found']} |")
+    if not rows:
+        print("(no episode of the evaluation ended 'object not found'; --all lists every object)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
