@@ -153,3 +153,8 @@ def test_not_found_check_rebuilds_the_missed_scene_and_scores_the_object_it_name
     assert cells[1:3] == ["1", "1"] and 0.0 <= float(cells[3].split()[0]) <= 1.0 and cells[4] in ("0", "1")
     with pytest.raises(SystemExit, match="episodes.jsonl does not exist"):
         not_found_check.main([str(tmp_path / "nowhere")])
+    with pytest.raises(SystemExit, match="miniowl"):
+        not_found_check.main([str(folder), "--detector", "owlvit"])
+    (folder / "eval.json").write_text(json.dumps({"policy": "moo", "detector": "miniowl-v5", "modality": "image"}))
+    with pytest.raises(SystemExit, match="text queries only"):
+        not_found_check.main([str(folder)])
