@@ -62,6 +62,7 @@ def check(folder: Path, detector: str | None, per_object: int, every: bool) -> t
         raise SystemExit(f"not_found_check: detector {name!r}: this check reads miniowl scores; give --detector with a miniowl "
                          "name (miniowl, miniowl-v5, ...) or a `moo train-detector` folder")
     det = get_detector(name)
+    found_score = float(1 / (1 + np.exp(-det.threshold)))  # the threshold (a logit) as a score: found above it
     envs: dict[tuple, TabletopEnv] = {}
     other_scenes = 0
 
@@ -90,9 +91,8 @@ def check(folder: Path, detector: str | None, per_object: int, every: bool) -> t
                 other_scenes += first or not e.get("not_found")
                 continue
             results = det.detect(obs["rgb"], queries, top_k=1, threshold=-1e9)
-            found = det.detect(obs["rgb"], queries, top_k=1)
             h, w = obs["seg"].shape
-            for i, (q, r, f) in enumerate(zip(queries, results, found)):
+            for i, (q, r) in enumerate(zip(queries, results)):
                 q = str(q)
                 row = per[q]
                 if (k, q) in done or not (every or q in missed) or row["episodes"] >= per_object or (first and not _missed(e, q)):
@@ -103,11 +103,11 @@ def check(folder: Path, detector: str | None, per_object: int, every: bool) -> t
                 row["not_found"] += int(_missed(e, q))
                 row["scores"].append(r.best.score)
                 row["on"] += int(obs["seg"][min(max(int(cy), 0), h - 1), min(max(int(cx), 0), w - 1)] == i)
-                row["found"] += int(f.found)
+                row["found"] += int(r.best.score > found_score)
     rows = [{"object": name_, "episodes": r["episodes"], "not_found": r["not_found"], "median": float(np.median(r["scores"])),
              "lowest": float(np.min(r["scores"])), "on_object": r["on"], "found": r["found"]}
             for name_, r in sorted(per.items()) if r["episodes"]]
-    return name, rows, float(1 / (1 + np.exp(-det.threshold))), other_scenes
+    return name, rows, found_score, other_scenes
 
 
 def main(argv: list[str] | None = None) -> int:
